@@ -1,0 +1,196 @@
+"""One step of the hybrid system: continuous phases with diffrax events, then impacts."""
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import optimistix as optx
+
+from ._mechanics import accelerations, energy, impact, kinetic_energy
+from ._models._guards import ARM_ANGLE
+from ._results import RESULTS
+
+__all__ = ["Integrator", "StepRecord", "ground_reaction", "section_to_state", "step"]
+
+
+class Integrator(eqx.Module):
+    """Options of the continuous-phase integration.
+
+    - `rtol`, `atol`: step-size controller tolerances. 1e-11 keeps the stride map
+      accurate to ~1e-10, so Newton can reach 1e-9 and finite differences of whole
+      gait solves (step ~1e-5) resolve gradients to ~1e-6 relative.
+    - `max_steps`: solver steps per phase (Dopri8 takes ~20-60 at 1e-11).
+    - `time_bound`: a phase longer than this many `sqrt(L/g)` is a fall.
+    - `event_tol`: tolerance of the Newton root find that locates events.
+    """
+
+    rtol: float = eqx.field(static=True, default=1e-11)
+    atol: float = eqx.field(static=True, default=1e-11)
+    max_steps: int = eqx.field(static=True, default=1024)
+    time_bound: float = eqx.field(static=True, default=20.0)
+    event_tol: float = eqx.field(static=True, default=1e-13)
+
+
+class StepRecord(eqx.Module):
+    """What happened in one step (one stride of one leg). Times in model units (s)."""
+
+    section: jax.Array  # (3,) section state after the heel strike
+    step_time: jax.Array
+    step_length: jax.Array  # along the slope, m
+    event_times: jax.Array  # (n_phases,) time of each phase's ending impact
+    impact_losses: jax.Array  # (n_phases,) kinetic energy change at each impact, J
+    energy_drift: jax.Array  # continuous-phase energy change, J (should be ~0)
+    heel_clearance: jax.Array  # swing foot centre height minus r at heel strike, m
+    result: RESULTS
+
+
+def section_to_state(model, x):
+    """Full phase-0 state `(q, q̇)` from a section state `x = (q1, q̇1, q̇2)`."""
+    q = jnp.stack([x[0], -x[0]])
+    qd = jnp.stack([x[1], x[2]])
+    return model.enter(0, q, qd)
+
+
+def _vector_field(model, phase, n):
+    def vf(t, y, args):
+        q, qd = y[:n], y[n:]
+        return jnp.concatenate([qd, accelerations(model, phase, q, qd)])
+
+    return vf
+
+
+def _solve_phase(model, phase, q, qd, opts, *, dense):
+    n = q.shape[0]
+    t_bound = opts.time_bound * model.time_scale()
+
+    def main(t, y, args, **kwargs):
+        return model.guard(phase, y[:n], y[n:])
+
+    def fell(t, y, args, **kwargs):
+        # The stance leg parallel to the slope: the walker lies on the ground.
+        return jnp.cos(y[0])
+
+    event = diffrax.Event(
+        (main, fell),
+        root_finder=optx.Newton(rtol=opts.event_tol, atol=opts.event_tol),
+        direction=(False, False),
+    )
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(_vector_field(model, phase, n)),
+        diffrax.Dopri8(),
+        0.0,
+        t_bound,
+        None,
+        jnp.concatenate([q, qd]),
+        stepsize_controller=diffrax.PIDController(rtol=opts.rtol, atol=opts.atol),
+        event=event,
+        saveat=diffrax.SaveAt(t1=True, dense=dense),
+        adjoint=diffrax.ForwardMode(),
+        max_steps=opts.max_steps,
+        throw=False,
+    )
+    hit, fall = sol.event_mask
+    sol_result = RESULTS.promote(sol.result)
+    no_event = (
+        RESULTS.no_heel_strike if model.impact_plan(phase)[1] else RESULTS.no_knee_strike
+    )
+    result = RESULTS.where(
+        hit,
+        RESULTS.successful,
+        RESULTS.where(
+            fall,
+            RESULTS.fell_stance_leg_down,
+            RESULTS.where(sol_result == RESULTS.successful, no_event, sol_result),
+        ),
+    )
+    y = sol.ys[-1]
+    return sol.ts[-1], y[:n], y[n:], result, sol
+
+
+def ground_reaction(model, phase, q, qd):
+    """Force of the ground on the stance foot `(F_x, F_y)`, slope frame, N.
+
+    Newton's second law for the whole walker: `F = Σ m a - Σ m g`. `F_y > 0` means the
+    stance foot is loaded.
+    """
+    m, _ = model.masses()
+    w = model.row_weights(phase)
+    if w is not None:
+        m = m * w[0]
+    qdd = accelerations(model, phase, q, qd)
+
+    def velocity(q_, qd_):
+        return jax.jvp(lambda s: model.pose(phase, s)[0], (q_,), (qd_,))[1]
+
+    _, acc = jax.jvp(velocity, (q, qd), (qd, qdd))
+    g = model.gravity * jnp.stack([jnp.sin(model.slope), -jnp.cos(model.slope)])
+    return jnp.sum(m[:, None] * (acc - g), axis=0)
+
+
+def _weights0(model, phase):
+    w = model.row_weights(phase)
+    return None if w is None else w[0]
+
+
+def step(model, x, opts, *, dense=False):
+    """Run one step from the section state `x`; returns `(StepRecord, phase_solutions)`."""
+    q, qd = section_to_state(model, x)
+    anchor = model.points(0, q)["stance_center"][0]
+    e_start = energy(model, 0, q, qd)
+    result = RESULTS.successful
+    t_total = jnp.asarray(0.0)
+    times, losses, sols = [], [], []
+    drift = jnp.asarray(0.0)
+    clearance = jnp.asarray(0.0)
+    step_length = jnp.asarray(0.0)
+    for phase in range(model.n_phases):
+        t_end, q_end, qd_end, res, sol = _solve_phase(model, phase, q, qd, opts, dense=dense)
+        result = RESULTS.where(result == RESULTS.successful, res, result)
+        sols.append(sol)
+        t_total = t_total + t_end
+        times.append(t_total)
+        post_phase, swap, _ = model.impact_plan(phase)
+        drift = drift + energy(model, phase, q_end, qd_end) - energy(model, phase, q, qd)
+        pts = model.points(phase, q_end)
+        if swap:
+            clearance = pts["swing_center"][1] - model.foot_radius
+            step_length = pts["swing_center"][0] - anchor
+            separation = q_end[1] - q_end[0]
+            result = RESULTS.where(
+                (result == RESULTS.successful) & (separation < ARM_ANGLE),
+                RESULTS.scuffing,
+                result,
+            )
+        else:
+            below = pts["swing_center"][1] - model.foot_radius < 0
+            result = RESULTS.where(
+                (result == RESULTS.successful) & below,
+                RESULTS.foot_below_ground_at_knee_lock,
+                result,
+            )
+        nu, nud = impact(model, phase, q_end, qd_end)
+        w_pre, w_post = _weights0(model, phase), _weights0(model, post_phase)
+        loss = kinetic_energy(model, post_phase, nu, nud, w_post) - kinetic_energy(
+            model, phase, q_end, qd_end, w_pre
+        )
+        losses.append(loss)
+        if swap:
+            section = jnp.stack([nu[0], nud[0], nud[1]])
+        next_phase = (phase + 1) % model.n_phases
+        q, qd = model.enter(next_phase, nu, nud)
+    forward = (step_length > 0) & (x[1] < 0)
+    result = RESULTS.where(
+        (result == RESULTS.successful) & ~forward, RESULTS.backward_step, result
+    )
+    del e_start
+    record = StepRecord(
+        section=section,
+        step_time=t_total,
+        step_length=step_length,
+        event_times=jnp.stack(times),
+        impact_losses=jnp.stack(losses),
+        energy_drift=drift,
+        heel_clearance=clearance,
+        result=result,
+    )
+    return record, sols

@@ -1,0 +1,129 @@
+"""Equations of motion and impact maps, derived by autodiff from a model's kinematics.
+
+Nothing here is typed in per model: the kinetic energy comes from the body
+velocities (a JVP of `model.pose`), the mass matrix is its Hessian in the velocities,
+the Coriolis/centrifugal and gravity terms follow from the Euler-Lagrange equations,
+and a plastic impact conserves the generalised momenta of the post-impact model.
+"""
+
+import jax
+import jax.numpy as jnp
+
+__all__ = [
+    "accelerations",
+    "energy",
+    "impact",
+    "kinetic_energy",
+    "mass_matrix",
+    "potential_energy",
+]
+
+
+def _gravity(model):
+    # Slope frame: x down the slope, y normal to it.
+    return model.gravity * jnp.stack([jnp.sin(model.slope), -jnp.cos(model.slope)])
+
+
+def kinetic_energy(model, phase, q, qd, weights=None):
+    """Kinetic energy `½ Σ m |v|² + ½ Σ I ω²` of the bodies, J (model units)."""
+    m, inertia = model.masses()
+    if weights is not None:
+        m, inertia = m * weights, inertia * weights
+    _, (v, w) = jax.jvp(lambda q_: model.pose(phase, q_), (q,), (qd,))
+    return 0.5 * jnp.sum(m * jnp.sum(v**2, axis=-1)) + 0.5 * jnp.sum(inertia * w**2)
+
+
+def potential_energy(model, phase, q, weights=None):
+    """Gravitational potential energy `-Σ m g·r` in the slope frame, J."""
+    m, _ = model.masses()
+    if weights is not None:
+        m = m * weights
+    pos, _ = model.pose(phase, q)
+    return -jnp.sum(m * (pos @ _gravity(model)))
+
+
+def _energy_weights(model, phase):
+    w = model.row_weights(phase)
+    return None if w is None else w[0]
+
+
+def energy(model, phase, q, qd):
+    """Total mechanical energy `T + V`, J. Conserved in every continuous phase."""
+    w = _energy_weights(model, phase)
+    return kinetic_energy(model, phase, q, qd, w) + potential_energy(
+        model, phase, q, w
+    )
+
+
+def _lagrange_rows(model, phase, q, qd, weights):
+    t = lambda q_, qd_: kinetic_energy(model, phase, q_, qd_, weights)  # noqa: E731
+    mass = jax.hessian(t, argnums=1)(q, qd)
+    momentum = lambda q_: jax.grad(t, argnums=1)(q_, qd)  # noqa: E731
+    _, mdot_qd = jax.jvp(momentum, (q,), (qd,))
+    lagrangian = lambda q_: t(q_, qd) - potential_energy(model, phase, q_, weights)  # noqa: E731
+    force = jax.grad(lagrangian)(q) - mdot_qd
+    return mass, force
+
+
+def mass_matrix(model, phase, q):
+    """Mass matrix `M(q) = ∂²T/∂q̇²`, shape `(n, n)`."""
+    mass, _ = _equations(model, phase, q, jnp.zeros_like(q))
+    return mass
+
+
+def _equations(model, phase, q, qd):
+    """`(M, f)` with `M q̈ = f` from the Euler-Lagrange equations."""
+    w = model.row_weights(phase)
+    if w is None:
+        return _lagrange_rows(model, phase, q, qd, None)
+    # Singular-perturbation limit: row i from the Lagrangian of its own bodies.
+    masses, forces = jax.vmap(lambda wi: _lagrange_rows(model, phase, q, qd, wi))(
+        jnp.asarray(w)
+    )
+    idx = jnp.arange(q.shape[0])
+    return masses[idx, idx], forces[idx, idx]
+
+
+def accelerations(model, phase, q, qd):
+    """Generalised accelerations `q̈ = M⁻¹ f`, rad/s²."""
+    mass, force = _equations(model, phase, q, qd)
+    return jnp.linalg.solve(mass, force)
+
+
+def impact(model, pre_phase, q, qd):
+    """Plastic impact ending `pre_phase`: returns post-impact `(q⁺, q̇⁺)`.
+
+    The impulses act only where the post-impact model has constraints (the new
+    contact point, a locking knee), so they do no work on any motion that the
+    post-impact model allows: its generalised momenta are conserved,
+    `M⁺ q̇⁺ = J⁺ᵀ Mb v⁻`, where `v⁻` are the pre-impact body velocities and `J⁺` the
+    post-impact body Jacobians. This is the angular-momentum balance of every
+    sub-chain about its post-impact pivot (the new contact point for the whole
+    walker, the hip for the swing leg), derived rather than written out.
+    """
+    post_phase, swap, to_post = model.impact_plan(pre_phase)
+    nu = to_post(q)
+    _, (v, w) = jax.jvp(lambda q_: model.pose(pre_phase, q_), (q,), (qd,))
+    if swap:
+        perm = jnp.asarray(model.swap_permutation())
+        v, w = v[perm], w[perm]
+    m, inertia = model.masses()
+
+    def mixed(nud, weights):
+        # Bilinear kinetic form between the pre-impact velocities and a post-impact
+        # velocity `nud`; its gradient is the post-impact generalised momentum.
+        _, (vp, wp) = jax.jvp(lambda n_: model.pose(post_phase, n_), (nu,), (nud,))
+        mm, ii = (m, inertia) if weights is None else (m * weights, inertia * weights)
+        return jnp.sum(mm * jnp.sum(v * vp, axis=-1)) + jnp.sum(ii * w * wp)
+
+    zeros = jnp.zeros_like(nu)
+    rows = model.row_weights(post_phase)
+    if rows is None:
+        momentum = jax.grad(mixed)(zeros, None)
+    else:
+        rows = jnp.asarray(rows)
+        grads = jax.vmap(lambda wi: jax.grad(mixed)(zeros, wi))(rows)
+        momentum = grads[jnp.arange(nu.shape[0]), jnp.arange(nu.shape[0])]
+    mass = mass_matrix(model, post_phase, nu)
+    nud = jnp.linalg.solve(mass, momentum)
+    return nu, nud

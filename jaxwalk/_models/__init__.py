@@ -1,0 +1,1 @@
+"""Walker models: one concept a file."""

@@ -1,0 +1,179 @@
+"""The paper's kneed walker: rigid stance leg, swing thigh and shank, round feet."""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+
+from ._abstract import AbstractWalker, as_field, rolling_center, up
+from ._guards import heel_strike_guard
+from ._validate import check_concrete
+
+__all__ = ["KneedWalker"]
+
+KNEE_FREE, KNEE_LOCKED = 0, 1
+
+
+class KneedWalker(AbstractWalker):
+    """Kneed passive walker (McGeer 1990; Hsu Chen 2007; the paper's Fig. 2).
+
+    The stance leg is rigid (knee locked). A stride has two phases: phase 0, the swing
+    knee is free (3 degrees of freedom) until the *knee strike* (the shank reaches the
+    thigh, a plastic impact that locks the knee); phase 1, the swing leg is straight
+    (2 degrees of freedom) until the *heel strike*, a plastic impact at the new foot
+    during which both knees are locked, after which the legs swap roles.
+
+    Defaults are Hsu Chen's point-mass walker as in Tedrake's `kneedCompassGait.m`
+    (hip 0.5, thigh 0.5, shank 0.05, a1 = 0.375, b1 = 0.125, a2 = 0.175, b2 = 0.325,
+    slope asin(7.25/144), g = 9.8, point feet). `jaxwalk.presets.gb_female()` gives the
+    paper's GB/T 17245-2004 walker.
+
+    **Fields** (SI units):
+
+    - `thigh_mass`, `shank_mass`, `hip_mass`: kg (`hip_mass` may be 0).
+    - `thigh_length`: hip to knee, m. `shank_length`: knee to the end of the leg, m
+      (includes the foot height, as in the paper).
+    - `thigh_com`: thigh CoM distance from the hip, m. `shank_com`: shank CoM distance
+      from the knee, m.
+    - `thigh_inertia`, `shank_inertia`: moments of inertia about each segment's own
+      CoM, kg m².
+    - `foot_radius`: foot arc radius, m (arc centre on the shank axis, this far from
+      the leg's end). `slope`: rad. `gravity`: m/s².
+    """
+
+    thigh_mass: jax.Array = eqx.field(converter=as_field, default=0.5)
+    thigh_length: jax.Array = eqx.field(converter=as_field, default=0.5)
+    thigh_com: jax.Array = eqx.field(converter=as_field, default=0.325)
+    thigh_inertia: jax.Array = eqx.field(converter=as_field, default=0.0)
+    shank_mass: jax.Array = eqx.field(converter=as_field, default=0.05)
+    shank_length: jax.Array = eqx.field(converter=as_field, default=0.5)
+    shank_com: jax.Array = eqx.field(converter=as_field, default=0.125)
+    shank_inertia: jax.Array = eqx.field(converter=as_field, default=0.0)
+    hip_mass: jax.Array = eqx.field(converter=as_field, default=0.5)
+    foot_radius: jax.Array = eqx.field(converter=as_field, default=0.0)
+    slope: jax.Array = eqx.field(
+        converter=as_field, default=float(jnp.arcsin(7.25 / 144.0))
+    )
+    gravity: jax.Array = eqx.field(converter=as_field, default=9.8)
+
+    n_phases = 2
+    phase_names = ("knee free", "knee locked")
+    n_dof_per_phase = (3, 2)
+
+    def __check_init__(self):
+        check_concrete(self)
+
+    def length(self):
+        return self.thigh_length + self.shank_length
+
+    def masses(self):
+        mt, ms = self.thigh_mass, self.shank_mass
+        m = jnp.stack([self.hip_mass, mt, ms, mt, ms])
+        it, is_ = self.thigh_inertia, self.shank_inertia
+        return m, jnp.stack([0.0 * it, it, is_, it, is_])
+
+    def _joints(self, phase, q):
+        q1, q2 = q[0], q[1]
+        q3 = q[2] if phase == KNEE_FREE else q[1]
+        lt, ls, r = self.thigh_length, self.shank_length, self.foot_radius
+        center = rolling_center(q1, r)
+        hip = center + (self.length() - r) * up(q1)
+        knee = hip - lt * up(q2)
+        return q1, q2, q3, center, hip, knee, knee - (ls - r) * up(q3)
+
+    def pose(self, phase, q):
+        q1, q2, q3, _, hip, knee, _ = self._joints(phase, q)
+        ct, cs, lt = self.thigh_com, self.shank_com, self.thigh_length
+        pos = jnp.stack(
+            [
+                hip,
+                hip - ct * up(q1),
+                hip - (lt + cs) * up(q1),
+                hip - ct * up(q2),
+                knee - cs * up(q3),
+            ]
+        )
+        return pos, jnp.stack([0.0 * q1, q1, q1, q2, q3])
+
+    def points(self, phase, q):
+        q1, _, _, center, hip, knee, swing_center = self._joints(phase, q)
+        return dict(
+            hip=hip,
+            stance_center=center,
+            swing_center=swing_center,
+            stance_knee=hip - self.thigh_length * up(q1),
+            swing_knee=knee,
+        )
+
+    def guard(self, phase, q, qd):
+        if phase == KNEE_FREE:
+            # Knee flexion (thigh minus shank angle): zero with the knee straight at
+            # the start of the swing, positive while flexed; the knee strike is its
+            # down-crossing (a crossing from zero does not count).
+            return q[1] - q[2]
+        return heel_strike_guard(q[0], q[1])
+
+    def impact_plan(self, phase):
+        if phase == KNEE_FREE:
+            return KNEE_LOCKED, False, lambda q: q[:2]
+        return KNEE_LOCKED, True, lambda q: q[::-1]
+
+    def enter(self, phase, q, qd):
+        if phase == KNEE_FREE:
+            # After heel strike the new swing knee is released, straight and at rest
+            # relative to the thigh.
+            return jnp.stack([q[0], q[1], q[1]]), jnp.stack([qd[0], qd[1], qd[1]])
+        return q, qd
+
+    def swap_permutation(self):
+        return (0, 3, 4, 1, 2)
+
+    def default_guess(self):
+        # Near the Hsu Chen walker's stable gait (slope-normal angles).
+        return jnp.array([0.2385, -1.10, -0.06])
+
+    def validation_errors(self):
+        lt, ls = self.thigh_length, self.shank_length
+        mt, ms = self.thigh_mass, self.shank_mass
+        ct, cs = self.thigh_com, self.shank_com
+        # A segment of length l and mass m whose CoM sits at c from one end has at
+        # least the inertia of two point masses at its ends with that CoM:
+        # I >= m c (l - c) would be the two-end-mass bound; any mass distribution
+        # on [0, l] has I_com <= m c (l - c). Zero (point mass) is attainable.
+        return [
+            ("thigh_mass", mt > 0, "thigh_mass > 0"),
+            ("shank_mass", ms > 0, "shank_mass > 0"),
+            ("hip_mass", self.hip_mass >= 0, "hip_mass >= 0"),
+            ("thigh_length", lt > 0, "thigh_length > 0"),
+            ("shank_length", ls > 0, "shank_length > 0"),
+            (
+                "thigh_com",
+                (ct >= 0) & (ct <= lt),
+                "0 <= thigh_com <= thigh_length (CoM within the thigh)",
+            ),
+            (
+                "shank_com",
+                (cs >= 0) & (cs <= ls),
+                "0 <= shank_com <= shank_length (CoM within the shank)",
+            ),
+            (
+                "thigh_inertia",
+                (self.thigh_inertia >= 0)
+                & (self.thigh_inertia <= mt * ct * (lt - ct) * (1 + 1e-12)),
+                "0 <= thigh_inertia <= thigh_mass*thigh_com*(thigh_length-thigh_com) "
+                "(attainable by mass on the segment)",
+            ),
+            (
+                "shank_inertia",
+                (self.shank_inertia >= 0)
+                & (self.shank_inertia <= ms * cs * (ls - cs) * (1 + 1e-12)),
+                "0 <= shank_inertia <= shank_mass*shank_com*(shank_length-shank_com) "
+                "(attainable by mass on the segment)",
+            ),
+            (
+                "foot_radius",
+                (self.foot_radius >= 0) & (self.foot_radius < lt + ls),
+                "0 <= foot_radius < thigh_length + shank_length",
+            ),
+            ("slope", jnp.abs(self.slope) < jnp.pi / 2, "|slope| < π/2"),
+            ("gravity", self.gravity > 0, "gravity > 0"),
+        ]

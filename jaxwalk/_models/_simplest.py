@@ -1,0 +1,95 @@
+"""Garcia et al.'s simplest walking model (J. Biomech. Eng. 120:281, 1998)."""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._abstract import AbstractWalker, as_field, up
+from ._guards import heel_strike_guard
+from ._validate import check_concrete
+
+__all__ = ["SimplestWalker"]
+
+
+class SimplestWalker(AbstractWalker):
+    """Point-foot compass walker in the limit hip mass ≫ foot mass.
+
+    Dimensionless (Garcia et al. 1998): leg length 1, gravity 1, hip mass 1; time is
+    in units of `sqrt(l/g)`. The stance dynamics are those of the hip alone; the swing
+    leg is a massless rod with a point foot hanging from the moving hip. Both are
+    obtained as the leading-order rows of the Euler-Lagrange equations of the
+    hip/foot model (`row_weights`), not typed in.
+
+    **Fields:**
+
+    - `slope`: slope angle γ, rad.
+    """
+
+    slope: jax.Array = eqx.field(converter=as_field)
+
+    n_phases = 1
+    phase_names = ("single stance",)
+    n_dof_per_phase = (2,)
+
+    def __check_init__(self):
+        check_concrete(self)
+
+    @property
+    def gravity(self):
+        return np.float64(1.0)
+
+    @property
+    def foot_radius(self):
+        return np.float64(0.0)
+
+    def length(self):
+        return jnp.asarray(1.0)
+
+    def masses(self):
+        # hip, stance foot, swing foot (the foot masses only enter the swing row).
+        return jnp.array([1.0, 1.0, 1.0]), jnp.zeros(3)
+
+    def row_weights(self, phase):
+        # Row 0 (stance): the hip alone, O(1). Row 1 (swing): the swing foot alone,
+        # whose equation is exactly proportional to the foot mass β, so β cancels.
+        return np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+
+    def pose(self, phase, q):
+        q1, q2 = q[0], q[1]
+        hip = up(q1)
+        stance_foot = jnp.zeros(2) * q1
+        swing_foot = hip - up(q2)
+        pos = jnp.stack([hip, stance_foot, swing_foot])
+        return pos, jnp.stack([0.0 * q1, q1, q2])
+
+    def points(self, phase, q):
+        pos, _ = self.pose(phase, q)
+        hip = pos[0]
+        return dict(
+            hip=hip,
+            stance_center=pos[1],
+            swing_center=pos[2],
+            stance_knee=0.5 * (hip + pos[1]),
+            swing_knee=0.5 * (hip + pos[2]),
+        )
+
+    def guard(self, phase, q, qd):
+        return heel_strike_guard(q[0], q[1])
+
+    def impact_plan(self, phase):
+        return 0, True, lambda q: q[::-1]
+
+    def enter(self, phase, q, qd):
+        return q, qd
+
+    def swap_permutation(self):
+        return (0, 2, 1)
+
+    def default_guess(self):
+        # Near Garcia's stable long-period gait at γ = 0.009.
+        return jnp.array([0.2, -0.2, -0.18])
+
+    def validation_errors(self):
+        s = self.slope
+        return [("slope", jnp.abs(s) < jnp.pi / 2, "|slope| < π/2")]

@@ -1,0 +1,60 @@
+"""Result codes: the upstream diffrax/optimistix enumeration extended with walker outcomes."""
+
+import diffrax
+
+__all__ = ["RESULTS"]
+
+
+class RESULTS(diffrax.RESULTS):  # pyright: ignore[reportGeneralTypeIssues]
+    """Outcome of a step, a stride or a gait solve.
+
+    `RESULTS.successful` means a verified gait (or a completed step). Every other
+    member says, in words a person understands, what went wrong. Extends
+    `diffrax.RESULTS` (and so `optimistix.RESULTS`), so solver failures such as
+    `nonlinear_max_steps_reached` (Newton did not converge) keep their upstream codes.
+    """
+
+    no_knee_strike = (
+        "The walker fell: the knee never locked (no knee strike within the time bound). "
+        "Try a steeper slope, a different guess, or `jaxwalk.walk` first."
+    )
+    no_heel_strike = (
+        "The walker fell: no heel strike within the time bound. "
+        "Try another guess or a nearby slope."
+    )
+    fell_stance_leg_down = (
+        "The walker fell: the stance leg reached the ground (parallel to the slope)."
+    )
+    scuffing = (
+        "The swing foot met the ground near mid-stance (scuffing), not at a heel "
+        "strike ahead of the stance foot."
+    )
+    foot_below_ground_at_knee_lock = (
+        "Non-physical: the swing foot was below the ground when the knee locked."
+    )
+    stance_foot_lifts = (
+        "Non-physical: the stance foot is not loaded after heel strike (the ground "
+        "would have to pull it down), or the trailing foot does not leave the ground."
+    )
+    backward_step = (
+        "Non-physical: the step goes backwards (step length or forward speed <= 0)."
+    )
+    energy_imbalance = (
+        "Non-physical: the energy lost in impacts does not equal the potential energy "
+        "released over the step."
+    )
+    not_converged = (
+        "Newton's method did not converge to a fixed point of the stride map. Try "
+        "another guess (e.g. from `jaxwalk.simulate`), a nearby parameter value, or "
+        "continuation."
+    )
+    shorter_period = (
+        "A period-k gait was requested but the solution repeats with a shorter period."
+    )
+    invalid_parameters = (
+        "The model parameters are not physical (a mass, length or inertia out of range)."
+    )
+    nonphysical_state = (
+        "Non-physical gait: the post-impact state is not a valid start of a step "
+        "(stance leg must lean back, move forward, and the swing leg be behind)."
+    )
