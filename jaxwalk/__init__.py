@@ -16,3 +16,8 @@ from ._models._simplest import SimplestWalker as SimplestWalker
 from ._results import RESULTS as RESULTS
 
 __version__ = "0.1.0"
+from ._sensitivity import (
+    OUTPUTS as OUTPUTS,
+    Sensitivity as Sensitivity,
+    sensitivity as sensitivity,
+)

@@ -14,7 +14,7 @@ from ._models._validate import rules_ok
 from ._results import RESULTS
 from ._stride import stride_power
 
-__all__ = ["Gait", "find_gait", "canonical_model", "as_guess"]
+__all__ = ["Gait", "find_gait", "fixed_point", "canonical_model", "as_guess"]
 
 #: Relative tolerance of the energy balance "impact losses = potential energy
 #: released" over one period. Integration at rtol 1e-11 conserves energy to ~1e-10;
@@ -169,30 +169,44 @@ def _verify(model, x, records, residual, tol, period, integrator):
     return result, energy_error
 
 
-@eqx.filter_jit
-def _solve(model, x0, period, tol, max_steps, integrator):
-    def residual_fn(x, _):
-        xk, records = stride_power(model, x, period, integrator)
+def _with_aux(out):
+    xk, records = out
+    return xk, (xk, records)
+
+
+def fixed_point(model, x0, period, tol, max_steps, integrator):
+    """Newton (optimistix) on `P^k(x) - x`; differentiable by the implicit function
+    theorem (`optimistix.ImplicitAdjoint`): returns `(x*, optimistix result)`."""
+
+    def residual_fn(x, model_):
+        xk, records = stride_power(model_, x, period, integrator)
         return xk - x, records
 
     sol = optx.root_find(
         residual_fn,
         optx.Newton(rtol=tol, atol=tol),
-        x0,
+        jax.lax.stop_gradient(x0),
+        args=model,
         has_aux=True,
         max_steps=max_steps,
         throw=False,
     )
-    x = sol.value
-    pk = lambda y: stride_power(model, y, period, integrator)[0]  # noqa: E731
-    xk, records = stride_power(model, x, period, integrator)
+    return sol.value, sol.result
+
+
+@eqx.filter_jit
+def _solve(model, x0, period, tol, max_steps, integrator):
+    x, newton_result = fixed_point(model, x0, period, tol, max_steps, integrator)
+    # One forward-mode pass gives P^k(x), the per-step records and the Jacobian.
+    jac, (xk, records) = jax.jacfwd(
+        lambda y: _with_aux(stride_power(model, y, period, integrator)), has_aux=True
+    )(x)
     residual = jnp.max(jnp.abs(xk - x))
-    jac = jax.jacfwd(pk)(x)
     multipliers = jnp.linalg.eigvals(jac)
     radius = jnp.max(jnp.abs(multipliers))
     result, energy_error = _verify(model, x, records, residual, tol, period, integrator)
     result = RESULTS.where(
-        (RESULTS.promote(sol.result) != RESULTS.successful)
+        (RESULTS.promote(newton_result) != RESULTS.successful)
         & (result == RESULTS.successful),
         RESULTS.not_converged,
         result,

@@ -24,11 +24,15 @@ class Integrator(eqx.Module):
     - `event_tol`: tolerance of the Newton root find that locates events.
     """
 
+    solver: str = eqx.field(static=True, default="dopri8")
     rtol: float = eqx.field(static=True, default=1e-11)
     atol: float = eqx.field(static=True, default=1e-11)
     max_steps: int = eqx.field(static=True, default=1024)
     time_bound: float = eqx.field(static=True, default=20.0)
     event_tol: float = eqx.field(static=True, default=1e-13)
+
+
+_SOLVERS = {"dopri8": diffrax.Dopri8, "tsit5": diffrax.Tsit5, "dopri5": diffrax.Dopri5}
 
 
 class StepRecord(eqx.Module):
@@ -77,7 +81,7 @@ def _solve_phase(model, phase, q, qd, opts, *, dense):
     )
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(_vector_field(model, phase, n)),
-        diffrax.Dopri8(),
+        _SOLVERS[opts.solver](),
         0.0,
         t_bound,
         None,

@@ -1,11 +1,15 @@
 """Equations of motion and impact maps, derived by autodiff from a model's kinematics.
 
+The derived functions are `eqx.filter_jit`-wrapped so that each is traced once per
+model type and phase and reused (a stride traces the vector field a dozen times).
+
 Nothing here is typed in per model: the kinetic energy comes from the body
 velocities (a JVP of `model.pose`), the mass matrix is its Hessian in the velocities,
 the Coriolis/centrifugal and gravity terms follow from the Euler-Lagrange equations,
 and a plastic impact conserves the generalised momenta of the post-impact model.
 """
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 
@@ -47,6 +51,7 @@ def _energy_weights(model, phase):
     return None if w is None else w[0]
 
 
+@eqx.filter_jit
 def energy(model, phase, q, qd):
     """Total mechanical energy `T + V`, J. Conserved in every continuous phase."""
     w = _energy_weights(model, phase)
@@ -71,6 +76,7 @@ def mass_matrix(model, phase, q):
     return mass
 
 
+@eqx.filter_jit
 def _equations(model, phase, q, qd):
     """`(M, f)` with `M q̈ = f` from the Euler-Lagrange equations."""
     w = model.row_weights(phase)
@@ -90,6 +96,7 @@ def accelerations(model, phase, q, qd):
     return jnp.linalg.solve(mass, force)
 
 
+@eqx.filter_jit
 def impact(model, pre_phase, q, qd):
     """Plastic impact ending `pre_phase`: returns post-impact `(q⁺, q̇⁺)`.
 

@@ -1,5 +1,6 @@
 """The stride map on the section just after heel strike, and its powers."""
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 
@@ -15,6 +16,7 @@ def stride_map(model, x, integrator):
     return record.section, record
 
 
+@eqx.filter_jit
 def stride_power(model, x, period, integrator):
     """`P^k(x)` and the stacked per-step records, shape `(k, ...)`."""
 

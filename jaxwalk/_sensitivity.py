@@ -1,0 +1,155 @@
+"""Exact derivatives of gait outputs by implicit differentiation of the fixed point."""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import jax.tree_util as jtu
+import numpy as np
+
+from ._config import float64
+from ._gait import Gait, _solve, as_guess, canonical_model, fixed_point
+from ._hybrid import Integrator
+from ._results import RESULTS
+from ._stride import stride_power
+
+__all__ = ["OUTPUTS", "Sensitivity", "gait_output", "sensitivity"]
+
+#: Gait outputs that `sensitivity` differentiates, with their units.
+OUTPUTS = {
+    "speed": "m/s (horizontal)",
+    "slope_speed": "m/s (along the slope)",
+    "step_time": "s",
+    "step_length": "m (along the slope)",
+    "froude": "1",
+    "spectral_radius": "1 (max |Floquet multiplier|)",
+}
+
+
+class Sensitivity(eqx.Module):
+    """Derivatives of one gait output with respect to every model field.
+
+    - `output`: which output (a key of `jaxwalk.OUTPUTS`); `value`: its value.
+    - `gradient`: a model-shaped pytree; each field holds `d output / d field`
+      (output units per field unit).
+    - `elasticity`: model-shaped; `(field / output) · d output / d field`, the
+      percentage change of the output per percent change of the field.
+    - `gait`: the verified `Gait` the derivatives are taken at.
+    """
+
+    output: str = eqx.field(static=True)
+    value: jax.Array
+    gradient: eqx.Module
+    elasticity: eqx.Module
+    gait: Gait
+
+    def table(self):
+        """Rows `(field, value, derivative, elasticity)`, largest |elasticity| first."""
+        rows = []
+        for name in self.gradient.__dataclass_fields__:
+            rows.append(
+                (
+                    name,
+                    float(getattr(self.gradient, name)),
+                    float(getattr(self.elasticity, name)),
+                )
+            )
+        return sorted(rows, key=lambda r: -abs(r[2]) if np.isfinite(r[2]) else 0)
+
+    def __str__(self):
+        try:
+            lines = [
+                f"d {self.output} / d field at {self.output} = {float(self.value):.6g} "
+                f"{OUTPUTS[self.output]}",
+                f"  {'field':<16}{'derivative':>16}{'elasticity':>14}",
+            ]
+            for name, d, e in self.table():
+                lines.append(f"  {name:<16}{d:>16.6g}{e:>14.4f}")
+            return "\n".join(lines)
+        except Exception:
+            return eqx.Module.__repr__(self)
+
+
+def gait_output(model, x, output, period, integrator):
+    """The value of `output` for the gait through section state `x`."""
+    if output == "spectral_radius":
+        jac = jax.jacfwd(lambda y: stride_power(model, y, period, integrator)[0])(x)
+        return jnp.max(jnp.abs(jnp.linalg.eigvals(jac)))
+    _, records = stride_power(model, x, period, integrator)
+    time = jnp.sum(records.step_time)
+    length = jnp.sum(records.step_length)
+    if output == "step_time":
+        return time / period
+    if output == "step_length":
+        return length / period
+    slope_speed = length / time
+    if output == "slope_speed":
+        return slope_speed
+    speed = slope_speed * jnp.cos(model.slope)
+    if output == "speed":
+        return speed
+    return speed**2 / (model.gravity * model.length())
+
+
+@eqx.filter_jit
+def _derivative(model, x0, output, period, tol, max_steps, integrator):
+    def f(m):
+        x, _ = fixed_point(m, x0, period, tol, max_steps, integrator)
+        value = gait_output(m, x, output, period, integrator)
+        return value, value
+
+    return jax.jacfwd(f, has_aux=True)(model)
+
+
+@float64
+def sensitivity(
+    model,
+    output: str = "speed",
+    *,
+    guess=None,
+    period: int = 1,
+    tol: float = 1e-10,
+    max_steps: int = 40,
+    integrator: Integrator = Integrator(),
+    throw: bool = True,
+) -> Sensitivity:
+    """Derivative of a gait output with respect to every floating-point model field.
+
+    Implicit differentiation through the fixed point `x* = P^k(x*, p)`:
+    `dx*/dp = (I - ∂P/∂x)⁻¹ ∂P/∂p` (optimistix's implicit adjoint, forward mode), then
+    the chain rule through the output; no finite differences and no unrolled Newton.
+    Works under `jax.jit` and `jax.vmap` (with `throw=False`).
+
+    **Arguments:** `model`; `output`, one of `jaxwalk.OUTPUTS` (`"speed"`,
+    `"slope_speed"`, `"step_time"`, `"step_length"`, `"froude"`,
+    `"spectral_radius"`); the remaining options as in `find_gait`.
+
+    **Returns:** a `Sensitivity`. Where no verified gait exists its float fields are
+    NaN and `gait.result` says why.
+
+    **Raises:** `ValueError` for an unknown output; `RuntimeError` if `throw=True` and
+    no verified gait is found.
+    """
+    if output not in OUTPUTS:
+        raise ValueError(
+            f"unknown output {output!r}; choose one of {', '.join(OUTPUTS)}"
+        )
+    if not isinstance(period, int | np.integer) or period < 1:
+        raise ValueError(f"period must be a positive integer, got {period!r}")
+    model = canonical_model(model)
+    x0 = as_guess(model, guess)
+    args = (int(period), float(tol), int(max_steps), integrator)
+    gait = _solve(model, x0, *args)
+    if throw:
+        from ._gait import _raise_if_failed
+
+        gait = _raise_if_failed(gait)
+    ok = gait.result == RESULTS.successful
+    start = jnp.where(ok, gait.state, x0)
+    grad, value = _derivative(model, start, output, *args)
+    nan = lambda a: jnp.where(ok, a, jnp.nan)  # noqa: E731
+    grad = jtu.tree_map(nan, grad)
+    value = nan(value)
+    elasticity = jtu.tree_map(lambda g, p: g * p / value, grad, model)
+    return Sensitivity(
+        output=output, value=value, gradient=grad, elasticity=elasticity, gait=gait
+    )
