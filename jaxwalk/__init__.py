@@ -21,3 +21,4 @@ from ._sensitivity import (
     Sensitivity as Sensitivity,
     sensitivity as sensitivity,
 )
+from ._simulate import Simulation as Simulation, simulate as simulate

@@ -205,9 +205,10 @@ def _solve(model, x0, period, tol, max_steps, integrator):
     multipliers = jnp.linalg.eigvals(jac)
     radius = jnp.max(jnp.abs(multipliers))
     result, energy_error = _verify(model, x, records, residual, tol, period, integrator)
+    # Newton's failure comes first: the physical checks of a point that is not a
+    # fixed point say nothing about a gait.
     result = RESULTS.where(
-        (RESULTS.promote(newton_result) != RESULTS.successful)
-        & (result == RESULTS.successful),
+        RESULTS.promote(newton_result) != RESULTS.successful,
         RESULTS.not_converged,
         result,
     )

@@ -77,7 +77,7 @@ def _solve_phase(model, phase, q, qd, opts, *, dense):
     event = diffrax.Event(
         (main, fell),
         root_finder=optx.Newton(rtol=opts.event_tol, atol=opts.event_tol),
-        direction=(False, False),
+        direction=(model.guard_direction(phase), False),
     )
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(_vector_field(model, phase, n)),
@@ -95,8 +95,11 @@ def _solve_phase(model, phase, q, qd, opts, *, dense):
     )
     hit, fall = sol.event_mask
     sol_result = RESULTS.promote(sol.result)
+    plan = model.impact_plan(phase)
     no_event = (
-        RESULTS.no_heel_strike if model.impact_plan(phase)[1] else RESULTS.no_knee_strike
+        RESULTS.no_knee_strike
+        if plan is not None and not plan[1]
+        else RESULTS.no_heel_strike
     )
     result = RESULTS.where(
         hit,
@@ -153,8 +156,14 @@ def step(model, x, opts, *, dense=False):
         sols.append(sol)
         t_total = t_total + t_end
         times.append(t_total)
-        post_phase, swap, _ = model.impact_plan(phase)
         drift = drift + energy(model, phase, q_end, qd_end) - energy(model, phase, q, qd)
+        plan = model.impact_plan(phase)
+        if plan is None:
+            # The phase ends without an impact (e.g. a guard is armed).
+            losses.append(jnp.asarray(0.0))
+            q, qd = q_end, qd_end
+            continue
+        post_phase, swap, _ = plan
         pts = model.points(phase, q_end)
         if swap:
             clearance = pts["swing_center"][1] - model.foot_radius

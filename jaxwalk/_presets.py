@@ -1,9 +1,7 @@
 """Preset walkers from published body-segment data."""
 
-import math
 
 import equinox as eqx
-import jax.numpy as jnp
 
 from ._models._kneed import KneedWalker
 
@@ -73,7 +71,6 @@ def leg_properties(model: KneedWalker) -> LegProperties:
         + mt * (ct - com) ** 2
         + ms * (lt + cs - com) ** 2
     )
-    del math, jnp
     return LegProperties(
         length=model.thigh_length + model.shank_length,
         mass=mass,

@@ -107,9 +107,14 @@ class AbstractWalker(eqx.Module):
     def guard(self, phase: int, q: jax.Array, qd: jax.Array) -> jax.Array:
         """Real-valued event function ending `phase`; the event is its down-crossing."""
 
+    def guard_direction(self, phase: int):
+        """Crossing that ends `phase`: `False` down-crossing, `None` either way."""
+        return False
+
     @abc.abstractmethod
     def impact_plan(self, phase: int):
-        """`(post_phase, swap, to_post)` for the impact that ends `phase`.
+        """`(post_phase, swap, to_post)` for the impact that ends `phase`, or `None`
+        when the phase ends without an impact (the state carries on).
 
         `post_phase` is the phase whose kinematics describe the post-impact model,
         `swap` whether the legs exchange roles, and `to_post(q)` maps the pre-impact

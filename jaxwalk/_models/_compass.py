@@ -5,7 +5,7 @@ import jax
 import jax.numpy as jnp
 
 from ._abstract import AbstractWalker, as_field, rolling_center, up
-from ._guards import heel_strike_guard
+from ._guards import arming_guard, leg_sum
 from ._validate import check_concrete
 
 __all__ = ["CompassWalker"]
@@ -41,9 +41,9 @@ class CompassWalker(AbstractWalker):
     slope: jax.Array = eqx.field(converter=as_field, default=0.01)
     gravity: jax.Array = eqx.field(converter=as_field, default=1.0)
 
-    n_phases = 1
-    phase_names = ("single stance",)
-    n_dof_per_phase = (2,)
+    n_phases = 2
+    phase_names = ("early swing", "late swing")
+    n_dof_per_phase = (2, 2)
 
     def __check_init__(self):
         check_concrete(self)
@@ -77,10 +77,13 @@ class CompassWalker(AbstractWalker):
         )
 
     def guard(self, phase, q, qd):
-        return heel_strike_guard(q[0], q[1])
+        if phase == 0:
+            return arming_guard(q[0], q[1])
+        return leg_sum(q[0], q[1])
 
     def impact_plan(self, phase):
-        return 0, True, lambda q: q[::-1]
+        # Early swing ends without an impact; the heel strike swaps the legs.
+        return None if phase == 0 else (1, True, lambda q: q[::-1])
 
     def enter(self, phase, q, qd):
         return q, qd

@@ -128,8 +128,20 @@ class KneedWalker(AbstractWalker):
         return (0, 3, 4, 1, 2)
 
     def default_guess(self):
-        # Near the Hsu Chen walker's stable gait (slope-normal angles).
-        return jnp.array([0.2385, -1.10, -0.06])
+        # Two anchor gaits, in dimensionless rates (× sqrt(L/g)): Hsu Chen's stable
+        # gait at slope 0.0504 and the GB/T walker's period-1 gait at slope 0.2 (the
+        # one its long-run walk stays near; its other period-1 gait, q1 ≈ 0.676, is
+        # a saddle from which the walker falls within a few steps). Between and
+        # beyond them the guess is interpolated in slope; far from both, take a guess
+        # from `jaxwalk.simulate` or follow a branch by continuation.
+        s0, s1 = 0.0504, 0.2
+        g0 = jnp.array([0.238534, -0.354240, -0.018437])
+        g1 = jnp.array([0.771108, -0.648875, 0.379990])
+        w = jnp.clip((self.slope - s0) / (s1 - s0), -0.5, 1.5)
+        scale = jnp.array([1.0, 1.0, 1.0]) / jnp.array(
+            [1.0, self.time_scale(), self.time_scale()]
+        )
+        return (g0 + w * (g1 - g0)) * scale
 
     def validation_errors(self):
         lt, ls = self.thigh_length, self.shank_length

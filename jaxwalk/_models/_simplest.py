@@ -6,7 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._abstract import AbstractWalker, as_field, up
-from ._guards import heel_strike_guard
+from ._guards import arming_guard, leg_sum
 from ._validate import check_concrete
 
 __all__ = ["SimplestWalker"]
@@ -28,9 +28,9 @@ class SimplestWalker(AbstractWalker):
 
     slope: jax.Array = eqx.field(converter=as_field)
 
-    n_phases = 1
-    phase_names = ("single stance",)
-    n_dof_per_phase = (2,)
+    n_phases = 2
+    phase_names = ("early swing", "late swing")
+    n_dof_per_phase = (2, 2)
 
     def __check_init__(self):
         check_concrete(self)
@@ -75,10 +75,13 @@ class SimplestWalker(AbstractWalker):
         )
 
     def guard(self, phase, q, qd):
-        return heel_strike_guard(q[0], q[1])
+        if phase == 0:
+            return arming_guard(q[0], q[1])
+        return leg_sum(q[0], q[1])
 
     def impact_plan(self, phase):
-        return 0, True, lambda q: q[::-1]
+        # Early swing ends without an impact; the heel strike swaps the legs.
+        return None if phase == 0 else (1, True, lambda q: q[::-1])
 
     def enter(self, phase, q, qd):
         return q, qd

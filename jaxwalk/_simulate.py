@@ -1,0 +1,178 @@
+"""Forward simulation over many steps, with a dense trajectory for plots and films."""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._config import float64
+from ._gait import as_guess, canonical_model
+from ._hybrid import Integrator, StepRecord, step
+from ._results import RESULTS
+
+__all__ = ["Simulation", "simulate", "to_world"]
+
+POINTS = ("hip", "stance_knee", "swing_knee", "stance_center", "swing_center")
+
+
+def to_world(xy, slope):
+    """Slope-frame points `(..., 2)` to world `(X forward, Y up)`, m."""
+    c, s = jnp.cos(slope), jnp.sin(slope)
+    x, y = xy[..., 0], xy[..., 1]
+    return jnp.stack([x * c + y * s, -x * s + y * c], axis=-1)
+
+
+class Simulation(eqx.Module):
+    """A simulated walk of `N` steps, each of `P` phases sampled at `S` times.
+
+    - `t`: `(N, P, S)` time, s. `q`, `qd`: `(N, P, S, 3)` coordinates (rad) and rates
+      (rad/s) `(stance, swing thigh, swing shank)`; a knee-less or locked-knee phase
+      repeats the swing angle in the last slot. The legs swap roles every step.
+    - `points`: dict of world-frame joint positions `(N, P, S, 2)`, m: `hip`,
+      `stance_knee`, `swing_knee`, `stance_center`, `swing_center` (foot arc centres).
+    - `steps`: per-step `StepRecord`, `(N, ...)`; `speed`: per-step horizontal speed
+      (step length × cos γ / step time), m/s.
+    - `alive`: `(N,)` the step completed; `final_state`: section state after the last
+      completed step (a `find_gait` guess); `result`: first failure, or successful.
+    - Entries after a failure are NaN.
+    """
+
+    t: jax.Array
+    q: jax.Array
+    qd: jax.Array
+    points: dict
+    steps: StepRecord
+    speed: jax.Array
+    alive: jax.Array
+    final_state: jax.Array
+    result: RESULTS
+
+    def table(self):
+        """Per-step table as a dict of NumPy columns (units in the keys)."""
+        s = self.steps
+        return {
+            "step": np.arange(1, len(np.asarray(self.alive)) + 1),
+            "step_time_s": np.asarray(s.step_time),
+            "step_length_m": np.asarray(s.step_length),
+            "speed_m_per_s": np.asarray(self.speed),
+            "event_times_s": np.asarray(s.event_times),
+            "result": [RESULTS[r] or "ok" for r in _items(s.result)],
+        }
+
+
+def _items(result):
+    values = np.asarray(result._value).ravel()
+    return [RESULTS.successful if v == 0 else _item(int(v)) for v in values]
+
+
+def _item(v):
+    return jax.tree_util.tree_map(
+        lambda _: np.asarray(v, dtype=np.int32), RESULTS.successful
+    )
+
+
+def _pad3(a):
+    return a if a.shape[-1] == 3 else jnp.concatenate([a, a[..., -1:]], axis=-1)
+
+
+@eqx.filter_jit
+def _simulate(model, x0, steps, samples, integrator):
+    n_phases = model.n_phases
+    u = jnp.linspace(0.0, 1.0, samples)
+
+    def body(carry, _):
+        x, position, t0, alive = carry
+        record, sols = step(model, x, integrator, dense=True)
+        ok = alive & (record.result == RESULTS.successful)
+        q0 = model.enter(0, jnp.stack([x[0], -x[0]]), jnp.stack([x[1], x[2]]))[0]
+        anchor = model.points(0, q0)["stance_center"][0]
+        ts, qs, qds, pts = [], [], [], {k: [] for k in POINTS}
+        start = jnp.asarray(0.0)
+        for phase in range(n_phases):
+            sol = sols[phase]
+            end = record.event_times[phase]
+            local = u * (end - start)
+            ys = jax.vmap(sol.evaluate)(local)
+            n = ys.shape[-1] // 2
+            q, qd = ys[:, :n], ys[:, n:]
+            p = jax.vmap(lambda qq, ph=phase: model.points(ph, qq))(q)
+            for k in POINTS:
+                xy = p[k] + jnp.stack([position - anchor, 0.0])
+                pts[k].append(to_world(xy, model.slope))
+            ts.append(t0 + start + local)
+            qs.append(_pad3(q))
+            qds.append(_pad3(qd))
+            start = end
+        nan = lambda a: jnp.where(ok, a, jnp.nan)  # noqa: E731
+        out = (
+            nan(jnp.stack(ts)),
+            nan(jnp.stack(qs)),
+            nan(jnp.stack(qds)),
+            {k: nan(jnp.stack(v)) for k, v in pts.items()},
+            record,
+            ok,
+        )
+        x_next = jnp.where(ok, record.section, x)
+        carry = (
+            x_next,
+            jnp.where(ok, position + record.step_length, position),
+            jnp.where(ok, t0 + record.step_time, t0),
+            ok,
+        )
+        return carry, out
+
+    init = (x0, jnp.asarray(0.0), jnp.asarray(0.0), jnp.asarray(True))
+    (x_end, _, _, _), (t, q, qd, pts, records, alive) = jax.lax.scan(
+        body, init, None, length=steps
+    )
+    speed = jnp.where(
+        alive, records.step_length * jnp.cos(model.slope) / records.step_time, jnp.nan
+    )
+    first_bad = jnp.argmin(alive)
+    result = RESULTS.where(
+        jnp.all(alive),
+        RESULTS.successful,
+        jax.tree_util.tree_map(lambda a: a[first_bad], records.result),
+    )
+    return Simulation(
+        t=t,
+        q=q,
+        qd=qd,
+        points=pts,
+        steps=records,
+        speed=speed,
+        alive=alive,
+        final_state=x_end,
+        result=result,
+    )
+
+
+@float64
+def simulate(
+    model,
+    state=None,
+    *,
+    steps: int = 10,
+    samples: int = 40,
+    integrator: Integrator = Integrator(),
+) -> Simulation:
+    """Simulate `steps` steps from a section state, with a dense trajectory.
+
+    **Arguments:**
+
+    - `model`: a walker.
+    - `state`: section state `(q1, q̇1, q̇2)` just after a heel strike (rad, rad/s),
+      a `Gait`, or `None` for `model.default_guess()`.
+    - `steps`: number of steps; `samples`: points per phase in the trajectory.
+    - `integrator`: `jaxwalk.Integrator` options.
+
+    **Returns:** a `Simulation` (trajectory, world-frame joints, per-step table). It
+    never raises for a fall: the fall is in `result` and `alive`.
+    """
+    if not isinstance(steps, int | np.integer) or steps < 1:
+        raise ValueError(f"steps must be a positive integer, got {steps!r}")
+    if not isinstance(samples, int | np.integer) or samples < 2:
+        raise ValueError(f"samples must be an integer >= 2, got {samples!r}")
+    model = canonical_model(model)
+    x0 = as_guess(model, state)
+    return _simulate(model, x0, int(steps), int(samples), integrator)

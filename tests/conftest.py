@@ -1,0 +1,43 @@
+"""Strict numerics for every test: float64 on before anything is traced."""
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import pytest  # noqa: E402
+
+import jaxwalk as jw  # noqa: E402
+
+
+def pytest_addoption(parser):
+    parser.addoption(
+        "--hypothesis-large",
+        action="store_true",
+        default=False,
+        help="run the property tests with many more examples (not for CI)",
+    )
+
+
+@pytest.fixture(scope="session")
+def gbt():
+    return jw.presets.gb_female()
+
+
+@pytest.fixture(scope="session")
+def gbt_gait(gbt):
+    return jw.find_gait(gbt)
+
+
+@pytest.fixture(scope="session")
+def garcia_gait():
+    return jw.find_gait(jw.SimplestWalker(0.009))
+
+
+@pytest.fixture(scope="session")
+def compass_gait():
+    return jw.find_gait(jw.CompassWalker())
+
+
+@pytest.fixture(scope="session")
+def hsu_chen_gait():
+    return jw.find_gait(jw.KneedWalker())
