@@ -12,7 +12,7 @@ from ._hybrid import Integrator
 from ._results import RESULTS
 from ._stride import stride_power
 
-__all__ = ["OUTPUTS", "Sensitivity", "gait_output", "sensitivity"]
+__all__ = ["OUTPUTS", "Sensitivity", "gait_outputs", "sensitivity"]
 
 #: Gait outputs that `sensitivity` differentiates, with their units.
 OUTPUTS = {
@@ -69,33 +69,37 @@ class Sensitivity(eqx.Module):
             return eqx.Module.__repr__(self)
 
 
-def gait_output(model, x, output, period, integrator):
-    """The value of `output` for the gait through section state `x`."""
-    if output == "spectral_radius":
+_FIRST_ORDER = ("speed", "slope_speed", "step_time", "step_length", "froude")
+
+
+def gait_outputs(model, x, outputs, period, integrator):
+    """Values of the named outputs for the gait through section state `x` (a dict)."""
+    values = {}
+    if "spectral_radius" in outputs:
         jac = jax.jacfwd(lambda y: stride_power(model, y, period, integrator)[0])(x)
-        return jnp.max(jnp.abs(jnp.linalg.eigvals(jac)))
-    _, records = stride_power(model, x, period, integrator)
-    time = jnp.sum(records.step_time)
-    length = jnp.sum(records.step_length)
-    if output == "step_time":
-        return time / period
-    if output == "step_length":
-        return length / period
-    slope_speed = length / time
-    if output == "slope_speed":
-        return slope_speed
-    speed = slope_speed * jnp.cos(model.slope)
-    if output == "speed":
-        return speed
-    return speed**2 / (model.gravity * model.length())
+        values["spectral_radius"] = jnp.max(jnp.abs(jnp.linalg.eigvals(jac)))
+    if any(o in _FIRST_ORDER for o in outputs):
+        _, records = stride_power(model, x, period, integrator)
+        time = jnp.sum(records.step_time)
+        length = jnp.sum(records.step_length)
+        slope_speed = length / time
+        speed = slope_speed * jnp.cos(model.slope)
+        values.update(
+            step_time=time / period,
+            step_length=length / period,
+            slope_speed=slope_speed,
+            speed=speed,
+            froude=speed**2 / (model.gravity * model.length()),
+        )
+    return {o: values[o] for o in outputs}
 
 
 @eqx.filter_jit
-def _derivative(model, x0, output, period, tol, max_steps, integrator):
+def _derivative(model, x0, outputs, period, tol, max_steps, integrator):
     def f(m):
         x, _ = fixed_point(m, x0, period, tol, max_steps, integrator)
-        value = gait_output(m, x, output, period, integrator)
-        return value, value
+        values = gait_outputs(m, x, outputs, period, integrator)
+        return values, values
 
     return jax.jacfwd(f, has_aux=True)(model)
 
@@ -145,7 +149,11 @@ def sensitivity(
         gait = _raise_if_failed(gait)
     ok = gait.result == RESULTS.successful
     start = jnp.where(ok, gait.state, x0)
-    grad, value = _derivative(model, start, output, *args)
+    # All first-order outputs share one compiled derivative; the spectral radius
+    # (a second derivative of the stride map) has its own.
+    outputs = ("spectral_radius",) if output == "spectral_radius" else _FIRST_ORDER
+    grads, values = _derivative(model, start, outputs, *args)
+    grad, value = grads[output], values[output]
     nan = lambda a: jnp.where(ok, a, jnp.nan)  # noqa: E731
     grad = jtu.tree_map(nan, grad)
     value = nan(value)
