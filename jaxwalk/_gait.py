@@ -68,7 +68,8 @@ def _summary(g):
     msg = RESULTS[res] if np.ndim(res._value) == 0 else "batched"
     ok = "verified" if msg == "" else f"FAILED: {msg}"
     mult = ", ".join(
-        f"{complex(m).real:+.4f}{complex(m).imag:+.4f}j" for m in np.asarray(g.multipliers)
+        f"{complex(m).real:+.4f}{complex(m).imag:+.4f}j"
+        for m in np.asarray(g.multipliers)
     )
     lines = [
         f"Gait (period {g.period}, {ok})",
@@ -129,16 +130,16 @@ def _verify(model, x, records, residual, tol, period, integrator):
         RESULTS.successful,
         jtu.tree_map(lambda a: a[first_bad], records.result),
     )
-    result = RESULTS.where(
-        rules_ok(model), result, RESULTS.invalid_parameters
-    )
+    result = RESULTS.where(rules_ok(model), result, RESULTS.invalid_parameters)
     converged = residual <= 100 * tol * (1 + jnp.max(jnp.abs(x)))
     result = RESULTS.where(
         (result == RESULTS.successful) & ~converged, RESULTS.not_converged, result
     )
     # Energy balance over the period: impact losses = M g sin(γ) × distance.
     released = (
-        model.total_mass() * model.gravity * jnp.sin(model.slope)
+        model.total_mass()
+        * model.gravity
+        * jnp.sin(model.slope)
         * jnp.sum(records.step_length)
     )
     lost = -jnp.sum(records.impact_losses)

@@ -151,12 +151,16 @@ def step(model, x, opts, *, dense=False):
     clearance = jnp.asarray(0.0)
     step_length = jnp.asarray(0.0)
     for phase in range(model.n_phases):
-        t_end, q_end, qd_end, res, sol = _solve_phase(model, phase, q, qd, opts, dense=dense)
+        t_end, q_end, qd_end, res, sol = _solve_phase(
+            model, phase, q, qd, opts, dense=dense
+        )
         result = RESULTS.where(result == RESULTS.successful, res, result)
         sols.append(sol)
         t_total = t_total + t_end
         times.append(t_total)
-        drift = drift + energy(model, phase, q_end, qd_end) - energy(model, phase, q, qd)
+        drift = (
+            drift + energy(model, phase, q_end, qd_end) - energy(model, phase, q, qd)
+        )
         plan = model.impact_plan(phase)
         if plan is None:
             # The phase ends without an impact (e.g. a guard is armed).

@@ -55,9 +55,7 @@ def _energy_weights(model, phase):
 def energy(model, phase, q, qd):
     """Total mechanical energy `T + V`, J. Conserved in every continuous phase."""
     w = _energy_weights(model, phase)
-    return kinetic_energy(model, phase, q, qd, w) + potential_energy(
-        model, phase, q, w
-    )
+    return kinetic_energy(model, phase, q, qd, w) + potential_energy(model, phase, q, w)
 
 
 def _lagrange_rows(model, phase, q, qd, weights):

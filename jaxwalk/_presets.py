@@ -1,6 +1,5 @@
 """Preset walkers from published body-segment data."""
 
-
 import equinox as eqx
 
 from ._models._kneed import KneedWalker

@@ -51,9 +51,7 @@ class RESULTS(diffrax.RESULTS):  # pyright: ignore[reportGeneralTypeIssues]
     shorter_period = (
         "A period-k gait was requested but the solution repeats with a shorter period."
     )
-    invalid_parameters = (
-        "The model parameters are not physical (a mass, length or inertia out of range)."
-    )
+    invalid_parameters = "The model parameters are not physical (a mass, length or inertia out of range)."
     nonphysical_state = (
         "Non-physical gait: the post-impact state is not a valid start of a step "
         "(stance leg must lean back, move forward, and the swing leg be behind)."

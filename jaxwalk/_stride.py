@@ -26,5 +26,7 @@ def stride_power(model, x, period, integrator):
         ok = ok & (record.result == RESULTS.successful)
         return (record.section, ok), record
 
-    (x_end, _), records = jax.lax.scan(body, (x, jnp.asarray(True)), None, length=period)
+    (x_end, _), records = jax.lax.scan(
+        body, (x, jnp.asarray(True)), None, length=period
+    )
     return x_end, records

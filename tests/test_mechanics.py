@@ -26,9 +26,11 @@ def _paper_terms(model, t, d):
     r, g, gam = model.foot_radius, model.gravity, model.slope
     t1, t2, t3 = t
     d1, d2, d3 = d
-    M11 = ((4 * ll - 2 * cl) - 4 * r) * ml * r * cos(t1) + (
-        4 * r**2 + (-4 * ll + 2 * cl) * r + cl**2 - 2 * ll * cl + 2 * ll**2
-    ) * ml + Jl
+    M11 = (
+        ((4 * ll - 2 * cl) - 4 * r) * ml * r * cos(t1)
+        + (4 * r**2 + (-4 * ll + 2 * cl) * r + cl**2 - 2 * ll * cl + 2 * ll**2) * ml
+        + Jl
+    )
     M22 = mt * ct**2 + ms * lt**2 + Jt
     M33 = ms * cs**2 + Js
     M12 = ((mt * ct + ms * lt) * r - mt * ct * ll - ms * lt * ll) * cos(t2 - t1) - (
@@ -42,7 +44,11 @@ def _paper_terms(model, t, d):
         a = ll * ll if misprinted else ll * lt
         b = ml * ll if misprinted else ms * lt
         f1 = (
-            ((-(r**2) + r * ll) * ms + (-mt - ml) * r**2 + ((ll - cl) * ml + mt * ll) * r)
+            (
+                (-(r**2) + r * ll) * ms
+                + (-mt - ml) * r**2
+                + ((ll - cl) * ml + mt * ll) * r
+            )
             * d1**2
             * sin(t1)
             + (
@@ -128,7 +134,9 @@ def test_lagrange_matches_newton_euler(model, phase):
         assert np.max(np.abs(np.asarray(a - b))) < 1e-11 * (1 + np.max(np.abs(b)))
 
 
-@pytest.mark.parametrize("fixture", ["garcia_gait", "compass_gait", "hsu_chen_gait", "gbt_gait"])
+@pytest.mark.parametrize(
+    "fixture", ["garcia_gait", "compass_gait", "hsu_chen_gait", "gbt_gait"]
+)
 def test_energy_conserved_in_continuous_phases(fixture, request):
     # Integrated at rtol = atol = 1e-11: energy drifts by < 1e-9 of the energy scale.
     g = request.getfixturevalue(fixture)
@@ -176,15 +184,21 @@ def test_knee_strike_conserves_angular_momenta(gbt):
     qd = jnp.array([-2.0, 1.5, 4.0])
     nu, nud = jw.impact(model, 0, q, qd)
     contact = model.points(0, q)["stance_center"] - jnp.array([0.0, model.foot_radius])
-    assert abs(
-        _angular_momentum(model, 0, q, qd, contact, range(5))
-        - _angular_momentum(model, 1, nu, nud, contact, range(5))
-    ) < 1e-12
+    assert (
+        abs(
+            _angular_momentum(model, 0, q, qd, contact, range(5))
+            - _angular_momentum(model, 1, nu, nud, contact, range(5))
+        )
+        < 1e-12
+    )
     hip = model.pose(0, q)[0][0]
-    assert abs(
-        _angular_momentum(model, 0, q, qd, hip, [3, 4])
-        - _angular_momentum(model, 1, nu, nud, hip, [3, 4])
-    ) < 1e-12
+    assert (
+        abs(
+            _angular_momentum(model, 0, q, qd, hip, [3, 4])
+            - _angular_momentum(model, 1, nu, nud, hip, [3, 4])
+        )
+        < 1e-12
+    )
     # The knee locks: the post-impact state has one swing angle.
     assert nu.shape == (2,) and float(nud[1]) != float(qd[1])
 

@@ -34,7 +34,10 @@ def test_sensitivity_matches_finite_differences_for_every_field(
     for name in FIELDS:
         exact = float(getattr(gbt_speed_sensitivity.gradient, name))
         fd = field_derivative(speed, gbt, name, 1e-4)
-        scale = max(abs(fd), 1e-3 * float(gbt_gait.speed) / max(abs(float(getattr(gbt, name))), 1e-2))
+        scale = max(
+            abs(fd),
+            1e-3 * float(gbt_gait.speed) / max(abs(float(getattr(gbt, name))), 1e-2),
+        )
         assert abs(exact - fd) <= 1e-6 * scale, (name, exact, fd)
 
 
@@ -45,7 +48,9 @@ def test_scaling_laws(gbt_speed_sensitivity):
     # gait unchanged; lengths scaled by λ (inertias by λ²) scale v by sqrt(λ).
     e = gbt_speed_sensitivity.elasticity
     assert abs(float(e.gravity) - 0.5) < 1e-8
-    masses = e.thigh_mass + e.shank_mass + e.hip_mass + e.thigh_inertia + e.shank_inertia
+    masses = (
+        e.thigh_mass + e.shank_mass + e.hip_mass + e.thigh_inertia + e.shank_inertia
+    )
     assert abs(float(masses)) < 1e-8
     lengths = (
         e.thigh_length + e.thigh_com + e.shank_length + e.shank_com + e.foot_radius

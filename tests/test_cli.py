@@ -1,0 +1,48 @@
+"""The `jaxwalk` command, run in-process (shares compiled functions with the tests)."""
+
+import json
+
+import pytest
+
+from jaxwalk._cli import main
+
+
+def test_gait_default_is_the_gbt_walker(capsys):
+    assert main(["gait"]) == 0
+    out = capsys.readouterr().out
+    assert "KneedWalker (gb-female)" in out and "verified" in out and "m/s" in out
+
+
+def test_gait_json(capsys):
+    assert main(["gait", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["result"] == "verified" and data["period"] == 1
+    assert 1.3 < data["speed_m_per_s"] < 1.5
+
+
+def test_sensitivity_table(capsys):
+    assert main(["sensitivity"]) == 0
+    out = capsys.readouterr().out
+    assert "foot_radius" in out and "elasticity" in out
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["gait", "--set", "shank_lenght=0.4"], "valid fields: thigh_mass"),
+        (["gait", "--set", "thigh_mass=-1"], "thigh_mass > 0"),
+        (["gait", "--set", "slope"], "FIELD=VALUE"),
+        (["gait", "--guess", "1,2"], "three numbers"),
+        (["gait", "--period", "0"], "--period must be >= 1"),
+    ],
+)
+def test_bad_input_exits_2_with_a_message(capsys, argv, message):
+    assert main(argv) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_no_gait_exits_1_and_suggests_next_steps(capsys):
+    code = main(["gait", "--model", "simplest", "--guess", "0.6,-0.1,0.5"])
+    assert code == 1
+    err = capsys.readouterr().err
+    assert "No verified gait" in err and "--guess" in err

@@ -1,0 +1,89 @@
+"""find_gait: summaries, period-k gaits, several gaits, result codes and errors."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import jaxwalk as jw
+
+
+def test_summary_reports_speed_and_stability(gbt_gait):
+    text = str(gbt_gait)
+    assert "verified" in text and "UNSTABLE" in text
+    assert f"{float(gbt_gait.speed):.6f} m/s" in text
+    assert "Floquet multipliers" in text
+
+
+def test_gbt_period_one_gait_is_the_one_the_walker_walks_near(gbt, gbt_gait):
+    # The GB/T preset has (at least) two period-1 gaits. The default guess finds the
+    # one a released walker stays near: 60 steps from it (perturbed by 1e-3) do not
+    # fall, whereas from the other (q1 ≈ 0.676, a saddle with λ ≈ 6.7) it falls.
+    assert abs(float(gbt_gait.state[0]) - 0.7711081) < 1e-6
+    near = jw.simulate(gbt, gbt_gait.state + 1e-3, steps=60, samples=2)
+    assert bool(np.all(np.asarray(near.alive)))
+    other = jw.find_gait(gbt, guess=[0.676, -2.82, 0.40])
+    assert abs(float(other.state[0]) - 0.6757063) < 1e-6
+    assert float(other.spectral_radius) > 5
+    far = jw.simulate(gbt, other.state + 1e-3, steps=60, samples=2)
+    assert not bool(np.all(np.asarray(far.alive)))
+
+
+def test_period_two_gait_after_period_doubling():
+    # Garcia's simplest walker: the period-1 gait loses stability through -1 between
+    # γ = 0.015 (λ ≈ -0.98) and 0.0165 (λ ≈ -1.28); a walk from it settles on a
+    # stable period-2 gait, which find_gait then solves from the simulation.
+    gait = None
+    for slope in (0.009, 0.012, 0.015, 0.0165):  # continuation by hand
+        gait = jw.find_gait(jw.SimplestWalker(slope), guess=gait)
+    assert not gait.stable and np.min(np.real(gait.multipliers)) < -1
+    model = jw.SimplestWalker(0.0165)
+    walk = jw.simulate(model, gait.state + np.array([1e-4, 0, 0]), steps=100, samples=2)
+    two = jw.find_gait(model, guess=walk, period=2)
+    assert two.period == 2 and two.stable
+    t = np.asarray(two.steps.step_time)
+    assert abs(t[0] - t[1]) > 0.1  # two different steps alternate
+    # A fixed point of P² that is also one of P is reported as such.
+    short = jw.find_gait(jw.SimplestWalker(0.009), period=2, throw=False)
+    assert short.result == jw.RESULTS.shorter_period
+    assert np.isnan(float(short.speed))
+
+
+def test_failure_raises_with_a_message_or_returns_a_code():
+    model = jw.SimplestWalker(0.009)
+    bad_guess = [0.6, -0.1, 0.5]
+    gait = jw.find_gait(model, guess=bad_guess, throw=False)
+    assert gait.result != jw.RESULTS.successful
+    assert np.isnan(float(gait.speed))  # NaN only together with a failure code
+    with pytest.raises(RuntimeError, match="no verified gait"):
+        jw.find_gait(model, guess=bad_guess)
+
+
+def test_bad_arguments_are_value_errors():
+    model = jw.SimplestWalker(0.009)
+    with pytest.raises(ValueError, match="period must be a positive integer"):
+        jw.find_gait(model, period=0)
+    with pytest.raises(ValueError, match=r"shape \(3,\)"):
+        jw.find_gait(model, guess=[0.2, -0.2])
+    with pytest.raises(TypeError, match="expected a walker model"):
+        jw.find_gait("walker")
+
+
+def test_readme_one_liner_prints_a_gait_without_enabling_x64():
+    # The issue's check: `import jaxwalk as jw; print(jw.find_gait(...))` in a fresh
+    # interpreter, float64 handled inside find_gait (global config untouched).
+    code = (
+        "import jax, jaxwalk as jw; g = jw.find_gait(jw.SimplestWalker(0.009)); "
+        "print(g); print('x64', jax.config.read('jax_enable_x64'), g.state.dtype)"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env={"JAX_PLATFORMS": "cpu", "PATH": ""},
+    )
+    assert out.returncode == 0, out.stderr
+    assert "verified" in out.stdout and "spectral radius" in out.stdout
+    assert "x64 False float64" in out.stdout
