@@ -134,6 +134,23 @@ def ground_reaction(model, phase, q, qd):
     return jnp.sum(m[:, None] * (acc - g), axis=0)
 
 
+def _impact_is_unilateral(model, pre, post, q, qd, nu, nud, weights):
+    """The ground can only push: the heel-strike impulse on the new stance foot has a
+    positive normal component, and the trailing foot leaves the ground (its arc
+    centre moves away from the slope, or at most slides along it)."""
+    m, _ = model.masses()
+    if weights is not None:
+        m = m * weights
+    _, (v_pre, _) = jax.jvp(lambda s: model.pose(pre, s), (q,), (qd,))
+    _, (v_post, _) = jax.jvp(lambda s: model.pose(post, s), (nu,), (nud,))
+    impulse_y = jnp.sum(m * v_post[:, 1]) - jnp.sum(m * v_pre[:, 1])
+    _, trailing = jax.jvp(
+        lambda s: model.points(post, s)["swing_center"], (nu,), (nud,)
+    )
+    scale = 1e-9 * (1.0 + jnp.max(jnp.abs(nud))) * model.length()
+    return (impulse_y >= 0) & (trailing[1] >= -scale)
+
+
 def _weights0(model, phase):
     w = model.row_weights(phase)
     return None if w is None else w[0]
@@ -143,7 +160,6 @@ def step(model, x, opts, *, dense=False):
     """Run one step from the section state `x`; returns `(StepRecord, phase_solutions)`."""
     q, qd = section_to_state(model, x)
     anchor = model.points(0, q)["stance_center"][0]
-    e_start = energy(model, 0, q, qd)
     result = RESULTS.successful
     t_total = jnp.asarray(0.0)
     times, losses, sols = [], [], []
@@ -193,13 +209,20 @@ def step(model, x, opts, *, dense=False):
         losses.append(loss)
         if swap:
             section = jnp.stack([nu[0], nud[0], nud[1]])
+            lifts = _impact_is_unilateral(
+                model, phase, post_phase, q_end, qd_end, nu, nud, w_pre
+            )
+            result = RESULTS.where(
+                (result == RESULTS.successful) & ~lifts,
+                RESULTS.stance_foot_lifts,
+                result,
+            )
         next_phase = (phase + 1) % model.n_phases
         q, qd = model.enter(next_phase, nu, nud)
     forward = (step_length > 0) & (x[1] < 0)
     result = RESULTS.where(
         (result == RESULTS.successful) & ~forward, RESULTS.backward_step, result
     )
-    del e_start
     record = StepRecord(
         section=section,
         step_time=t_total,
