@@ -49,3 +49,17 @@ def test_traced_invalid_parameters_become_a_result_code():
     assert codes[0] == 0
     assert codes[1] != 0
     assert np.isnan(float(gaits.speed[1])) and np.isfinite(float(gaits.speed[0]))
+
+
+def test_leg_properties_parallel_axis_matches_the_derived_mass_matrix(gbt):
+    # The straight swing leg's inertia about the hip, read off the derived mass
+    # matrix (M22 + 2 M23 + M33 at q2 = q3), equals m_l c_l² + J_l from the
+    # parallel-axis helper; mass and length are sums.
+    leg = jw.presets.leg_properties(gbt)
+    assert abs(leg.mass - (7.52 + 2.36)) < 1e-12
+    assert abs(leg.length - (0.43817 + 0.34365)) < 1e-12
+    mass = np.asarray(jw.mass_matrix(gbt, 0, jnp.array([0.1, 0.3, 0.3])))
+    about_hip = mass[1, 1] + 2 * mass[1, 2] + mass[2, 2]
+    assert abs(about_hip - (leg.mass * leg.com**2 + leg.inertia)) < 1e-12
+    # The paper's base foot radius: 0.4 x leg length.
+    assert abs(float(gbt.foot_radius) - 0.4 * leg.length) < 1e-12

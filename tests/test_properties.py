@@ -1,0 +1,62 @@
+"""Property tests: random physical walkers and random guesses never give a wrong
+number that looks right. Fixed seed, few examples in CI; `--hypothesis-large` for
+a long run."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, seed, settings
+from hypothesis import strategies as st
+
+import jaxwalk as jw
+
+
+def _examples(request, small):
+    return 400 if request.config.getoption("--hypothesis-large") else small
+
+
+@pytest.fixture
+def n_examples(request):
+    return _examples(request, 12)
+
+
+def _check(gait):
+    ok = gait.result == jw.RESULTS.successful
+    fields = [gait.speed, gait.step_time, gait.step_length, gait.spectral_radius]
+    if bool(ok):
+        # A verified gait: finite, periodic to tolerance, energy balanced, forward.
+        assert all(np.isfinite(float(f)) for f in fields)
+        assert float(gait.residual) < 1e-7
+        assert abs(float(gait.energy_error)) < 1e-6
+        assert float(gait.speed) > 0 and float(gait.step_length) > 0
+    else:
+        # A failure: every gait number is NaN, never a plausible value.
+        assert all(np.isnan(float(f)) for f in fields)
+
+
+def test_random_gbt_walkers_and_guesses(gbt, gbt_gait, n_examples):
+    @seed(20261213)
+    @settings(
+        max_examples=n_examples,
+        deadline=None,
+        suppress_health_check=list(HealthCheck),
+        derandomize=True,
+    )
+    @given(
+        scale=st.lists(st.floats(0.9, 1.1), min_size=5, max_size=5),
+        noise=st.lists(st.floats(-0.15, 0.15), min_size=3, max_size=3),
+    )
+    def check(scale, noise):
+        model = dataclasses.replace(
+            gbt,
+            thigh_mass=gbt.thigh_mass * scale[0],
+            shank_mass=gbt.shank_mass * scale[1],
+            shank_length=gbt.shank_length * scale[2],
+            foot_radius=gbt.foot_radius * scale[3],
+            slope=gbt.slope * scale[4],
+        )
+        guess = np.asarray(gbt_gait.state) * (1 + np.asarray(noise))
+        _check(jw.find_gait(model, guess=guess, throw=False))
+
+    check()

@@ -1,0 +1,46 @@
+"""Each failure code, produced by a real parameter set or start (not a mock)."""
+
+import numpy as np
+import pytest
+
+import jaxwalk as jw
+
+R = jw.RESULTS
+SIMPLEST = jw.SimplestWalker(0.009)
+
+
+@pytest.mark.parametrize(
+    "model, start, code",
+    [
+        # Rotating backwards from the start: it falls back onto the slope.
+        (SIMPLEST, [0.2, 0.3, 0.0], R.fell_stance_leg_down),
+        # Released upright at rest: it balances, no heel strike in 20 sqrt(L/g).
+        (SIMPLEST, [0.009, 0.0, 0.0], R.no_heel_strike),
+        # Swing leg thrown forward hard: the trailing foot would have to be pulled
+        # into the ground at heel strike.
+        (SIMPLEST, [0.1, -0.3, 1.0], R.stance_foot_lifts),
+        # GB/T walker, too slow a stance leg: the knee locks with the foot underground.
+        (jw.presets.gb_female(), [0.77, -0.3, 1.3], R.foot_below_ground_at_knee_lock),
+        # GB/T walker: the swing foot meets the ground before the legs separate.
+        (jw.presets.gb_female(), [0.6, -1.0, 1.3], R.scuffing),
+    ],
+)
+def test_simulated_failures_have_their_codes(model, start, code):
+    sim = jw.simulate(model, start, steps=1, samples=2)
+    assert sim.result == code, R[sim.result]
+    assert np.isnan(float(sim.speed[0]))  # NaN only together with a failure code
+
+
+def test_newton_failure_code():
+    gait = jw.find_gait(SIMPLEST, guess=[0.6, -0.1, 0.5], throw=False)
+    assert gait.result == R.not_converged
+    assert np.isnan(float(gait.speed))
+
+
+def test_energy_imbalance_flags_a_too_loose_integrator():
+    # At rtol = atol = 1e-5 Newton still converges on the (inaccurate) stride map,
+    # but the energy balance is off by ~2e-5 > 1e-6: not reported as a gait.
+    loose = jw.Integrator(rtol=1e-5, atol=1e-5)
+    gait = jw.find_gait(SIMPLEST, integrator=loose, throw=False)
+    assert gait.result == R.energy_imbalance
+    assert abs(float(gait.energy_error)) > 1e-6
