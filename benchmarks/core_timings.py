@@ -39,18 +39,23 @@ def main():
     )
     print(f"jax {jax.__version__}, device {jax.devices()[0]}")
     walker = jw.presets.gb_female()
-    gait = jw.find_gait(walker)
-    rows = [
-        ("find_gait (default guess)", lambda: jw.find_gait(walker).speed),
-        (
-            "sensitivity speed (12 fields)",
-            lambda: jw.sensitivity(walker, guess=gait).value,
-        ),
-    ]
-    print(f"{'entry point':<32}{'first call s':>14}{'warm ms':>12}")
-    for name, fn in rows:
+    print(f"{'entry point':<36}{'first call s':>14}{'warm ms':>12}")
+
+    def report(name, fn):
         first, warm = timed(fn, args.repeats)
-        print(f"{name:<32}{first:>14.2f}{warm * 1e3:>12.2f}")
+        print(f"{name:<36}{first:>14.2f}{warm * 1e3:>12.2f}")
+
+    # The first row is the cold start: nothing has been compiled yet.
+    report("find_gait (default guess)", lambda: jw.find_gait(walker).speed)
+    gait = jw.find_gait(walker)
+    report(
+        "sensitivity speed (12 fields)",
+        lambda: jw.sensitivity(walker, guess=gait).value,
+    )
+    report(
+        "sensitivity spectral radius",
+        lambda: jw.sensitivity(walker, "spectral_radius", guess=gait).value,
+    )
 
 
 if __name__ == "__main__":
