@@ -16,6 +16,9 @@ from ._models._simplest import SimplestWalker as SimplestWalker
 from ._results import RESULTS as RESULTS
 
 __version__ = "0.1.0"
+from ._io import load_model as load_model
+from ._io import model_to_dict as model_to_dict
+from ._io import write_json as write_json
 from ._sensitivity import OUTPUTS as OUTPUTS
 from ._sensitivity import Sensitivity as Sensitivity
 from ._sensitivity import sensitivity as sensitivity

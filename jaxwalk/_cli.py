@@ -21,7 +21,12 @@ class UserError(Exception):
 def _build_model(args):
     import jaxwalk as jw
 
-    if args.model == "kneed":
+    if args.params is not None:
+        try:
+            model = jw.load_model(args.params)
+        except ValueError as e:
+            raise UserError(str(e)) from None
+    elif args.model == "kneed":
         model = (
             jw.presets.gb_female() if args.preset == "gb-female" else jw.KneedWalker()
         )
@@ -77,6 +82,17 @@ def _gait_dict(gait):
     }
 
 
+def _write_out(args, data):
+    import jaxwalk as jw
+
+    if args.out is None:
+        return
+    try:
+        jw.write_json(args.out, data, force=args.force)
+    except FileExistsError as e:
+        raise UserError(str(e)) from None
+
+
 def _no_gait(gait, args):
     import jaxwalk as jw
 
@@ -111,12 +127,12 @@ def _cmd_gait(args, model):
     gait = jw.find_gait(
         model, _parse_guess(args.guess), period=args.period, throw=False
     )
+    _write_out(args, {"model": jw.model_to_dict(model), "gait": _gait_dict(gait)})
     if args.json:
         print(json.dumps(_gait_dict(gait), indent=2))
     else:
-        print(
-            f"{type(model).__name__} ({args.preset if args.model == 'kneed' else args.model})"
-        )
+        source = args.params or (args.preset if args.model == "kneed" else args.model)
+        print(f"{type(model).__name__} ({source})")
         print(gait)
     return 0 if gait.result == jw.RESULTS.successful else _no_gait(gait, args)
 
@@ -133,6 +149,16 @@ def _cmd_sensitivity(args, model):
     )
     if sens.gait.result != jw.RESULTS.successful:
         return _no_gait(sens.gait, args)
+    rows = [{"field": f, "derivative": d, "elasticity": e} for f, d, e in sens.table()]
+    _write_out(
+        args,
+        {
+            "model": jw.model_to_dict(model),
+            "output": args.output,
+            "value": float(sens.value),
+            "rows": rows,
+        },
+    )
     if args.json:
         print(
             json.dumps(
@@ -197,6 +223,13 @@ def _parser():
     common.add_argument("--guess", metavar="Q1,Q1DOT,Q2DOT")
     common.add_argument("--period", type=int, default=1)
     common.add_argument("--json", action="store_true", help="machine-readable output")
+    common.add_argument(
+        "--params", metavar="FILE", help="a .json/.toml parameter file (see load_model)"
+    )
+    common.add_argument(
+        "--out", metavar="FILE", help="also write the result as JSON to FILE"
+    )
+    common.add_argument("--force", action="store_true", help="overwrite --out FILE")
     sub = p.add_subparsers(dest="command", required=True)
     sub.add_parser("gait", parents=[common], help="find a periodic gait")
     s = sub.add_parser("sensitivity", parents=[common], help="d output / d field")

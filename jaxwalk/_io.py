@@ -1,0 +1,128 @@
+"""Parameter files in, results out: clear errors, no silent overwrites, atomic writes."""
+
+import dataclasses
+import json
+import math
+import os
+import tempfile
+import tomllib
+from pathlib import Path
+
+from ._models._compass import CompassWalker
+from ._models._kneed import KneedWalker
+from ._models._simplest import SimplestWalker
+from ._presets import gb_female
+
+__all__ = ["load_model", "model_to_dict", "write_json"]
+
+_MODELS = {"kneed": KneedWalker, "compass": CompassWalker, "simplest": SimplestWalker}
+_PRESETS = ("gb-female", "none")
+
+
+def model_to_dict(model) -> dict:
+    """`{"model": kind, field: value, ...}` (floats, SI units), loadable by
+    `load_model`."""
+    kind = {v: k for k, v in _MODELS.items()}[type(model)]
+    out = {"model": kind}
+    for f in dataclasses.fields(model):
+        out[f.name] = float(getattr(model, f.name))
+    return out
+
+
+def load_model(path):
+    """Build a walker from a JSON or TOML parameter file.
+
+    The file holds `model` (`"kneed"` default, `"compass"`, `"simplest"`), for the
+    kneed walker optionally `preset` (`"gb-female"` default, or `"none"` for the
+    class defaults), and any model fields as numbers in SI units; fields not given
+    keep the preset's (or class default's) values.
+
+    **Raises:** `ValueError` naming the problem: an unreadable or malformed file, an
+    unknown key (with the valid ones), a value that is not a finite number, a field
+    without a value, or a value that breaks a physical rule.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as e:
+        raise ValueError(
+            f"cannot read parameter file {str(path)!r}: {e.strerror}"
+        ) from None
+    suffix = path.suffix.lower()
+    try:
+        if suffix == ".toml":
+            data = tomllib.loads(text)
+        elif suffix == ".json":
+            data = json.loads(text)
+        else:
+            raise ValueError(f"parameter file {str(path)!r}: use a .json or .toml file")
+    except (json.JSONDecodeError, tomllib.TOMLDecodeError) as e:
+        raise ValueError(
+            f"parameter file {str(path)!r} is not valid {suffix[1:].upper()}: {e}"
+        ) from None
+    if not isinstance(data, dict):
+        raise ValueError(
+            f"parameter file {str(path)!r} must hold a table/object of keys"
+        )
+    data = dict(data)
+    kind = data.pop("model", "kneed")
+    if kind not in _MODELS:
+        raise ValueError(f"'model' must be one of {', '.join(_MODELS)}; got {kind!r}")
+    preset = data.pop("preset", "gb-female" if kind == "kneed" else "none")
+    if preset not in _PRESETS or (kind != "kneed" and preset != "none"):
+        raise ValueError(
+            f"'preset' must be one of {', '.join(_PRESETS)} (gb-female only for the "
+            f"kneed model); got {preset!r}"
+        )
+    cls = _MODELS[kind]
+    names = [f.name for f in dataclasses.fields(cls)]
+    unknown = sorted(set(data) - set(names))
+    if unknown:
+        raise ValueError(
+            f"unknown key(s) {', '.join(map(repr, unknown))} for the {kind} model; "
+            f"valid keys: model, preset, {', '.join(names)}"
+        )
+    values = {}
+    for name, value in data.items():
+        if value is None or value == "":
+            raise ValueError(f"{name!r} has no value; give a number (SI units)")
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ValueError(
+                f"{name!r} must be a number (SI units), got {type(value).__name__} "
+                f"{value!r}"
+            )
+        if not math.isfinite(value):
+            raise ValueError(f"{name!r} must be finite, got {value!r}")
+        values[name] = float(value)
+    if kind == "kneed" and preset == "gb-female":
+        return dataclasses.replace(gb_female(), **values)
+    if kind == "simplest" and "slope" not in values:
+        raise ValueError(
+            "'slope' has no value: the simplest walker needs a slope (rad)"
+        )
+    return cls(**values)
+
+
+def write_json(path, data, *, force: bool = False):
+    """Write `data` as JSON to `path` atomically (a temporary file then a rename).
+
+    **Raises:** `FileExistsError` if `path` exists and `force` is false; the old
+    file is left untouched if anything fails.
+    """
+    path = Path(path)
+    if path.exists() and not force:
+        raise FileExistsError(
+            f"{str(path)!r} exists; pass force=True (CLI: --force) to overwrite it"
+        )
+    text = json.dumps(data, indent=2)  # fails before anything is written
+    fd, tmp = tempfile.mkstemp(dir=path.parent or ".", prefix=f".{path.name}.")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
