@@ -175,13 +175,32 @@ def _with_aux(out):
     return xk, (xk, records)
 
 
+#: Stand-in residual where the stride map is not finite (the walker fell, the ODE
+#: blew up): large, finite, with zero derivative, so Newton fails with a result code
+#: instead of handing NaN to the linear solver (lineax raises on non-finite input,
+#: whatever `throw` says).
+_FAILED_RESIDUAL = 1e6
+
+
+@jax.custom_jvp
+def _finite(r):
+    return jnp.where(jnp.isfinite(r), r, _FAILED_RESIDUAL)
+
+
+@_finite.defjvp
+def _finite_jvp(primals, tangents):
+    (r,), (t,) = primals, tangents
+    ok = jnp.isfinite(r) & jnp.isfinite(t)
+    return _finite(r), jnp.where(ok, t, 0.0)
+
+
 def fixed_point(model, x0, period, tol, max_steps, integrator):
     """Newton (optimistix) on `P^k(x) - x`; differentiable by the implicit function
     theorem (`optimistix.ImplicitAdjoint`): returns `(x*, optimistix result)`."""
 
     def residual_fn(x, model_):
         xk, records = stride_power(model_, x, period, integrator)
-        return xk - x, records
+        return _finite(xk - x), records
 
     sol = optx.root_find(
         residual_fn,
