@@ -58,7 +58,11 @@ def main():
         elif np.any(np.isfinite(nums)):
             bad.append((i, "failure with a finite number"))
         if (i + 1) % 1000 == 0:
-            print(f"{i + 1} points, {time.perf_counter() - t0:.0f} s", flush=True)
+            print(
+                f"{i + 1} points, {time.perf_counter() - t0:.0f} s, bad {len(bad)}: "
+                + "; ".join(f"{c} {m[:30]}" for m, c in counts.most_common()),
+                flush=True,
+            )
     print(
         f"\n{args.n} random walkers (seed {args.seed}), {time.perf_counter() - t0:.0f} s"
     )

@@ -158,6 +158,15 @@ def _weights0(model, phase):
 
 def step(model, x, opts, *, dense=False):
     """Run one step from the section state `x`; returns `(StepRecord, phase_solutions)`."""
+    # An absurd start (a diverging Newton iterate: non-finite, the stance leg past
+    # horizontal, rates of many radians per natural time unit) is not integrated:
+    # that overflows inside the event root finder. A harmless stand-in runs instead
+    # and the step is marked failed, with a NaN section.
+    rate = jnp.abs(x[1:]) * model.time_scale()
+    sane = jnp.all(jnp.isfinite(x)) & (jnp.abs(x[0]) < jnp.pi / 2) & jnp.all(rate < 50)
+    standin = jnp.stack([0.2, -0.2, -0.2]) / jnp.stack([1.0, *[model.time_scale()] * 2])
+    x_input = x
+    x = jnp.where(sane, x, standin)
     q, qd = section_to_state(model, x)
     anchor = model.points(0, q)["stance_center"][0]
     result = RESULTS.successful
@@ -219,6 +228,9 @@ def step(model, x, opts, *, dense=False):
             )
         next_phase = (phase + 1) % model.n_phases
         q, qd = model.enter(next_phase, nu, nud)
+    result = RESULTS.where(sane, result, RESULTS.nonphysical_state)
+    section = jnp.where(sane, section, jnp.nan)
+    x = x_input
     forward = (step_length > 0) & (x[1] < 0)
     result = RESULTS.where(
         (result == RESULTS.successful) & ~forward, RESULTS.backward_step, result

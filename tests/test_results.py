@@ -44,3 +44,31 @@ def test_energy_imbalance_flags_a_too_loose_integrator():
     gait = jw.find_gait(SIMPLEST, integrator=loose, throw=False)
     assert gait.result == R.energy_imbalance
     assert abs(float(gait.energy_error)) > 1e-6
+
+
+@pytest.mark.parametrize("guess", [[np.nan, np.nan, np.nan], [0.2, -1e3, 1e3]])
+def test_non_finite_strides_fail_with_a_code_not_an_exception(guess):
+    # A stride map that returns NaN (a NaN guess, a blown-up integration) must not
+    # reach lineax, which raises on non-finite input even with throw=False.
+    gait = jw.find_gait(SIMPLEST, guess=guess, throw=False)
+    assert gait.result == R.not_converged
+    assert np.isnan(float(gait.speed))
+
+
+def test_diverging_newton_on_a_real_walker_fails_cleanly(gbt):
+    # Found by benchmarks/random_walkers.py (seed 0, point 887): Newton diverges to
+    # rates of 1e40 rad/s; such states are no longer integrated (they overflowed in
+    # the event root finder, which raised through throw=False).
+    import dataclasses
+
+    s = [1.08356039, 1.03633025, 0.95291252, 1.07849675, 1.09739838]
+    model = dataclasses.replace(
+        gbt,
+        thigh_mass=gbt.thigh_mass * s[0],
+        shank_mass=gbt.shank_mass * s[1],
+        shank_length=gbt.shank_length * s[2],
+        foot_radius=gbt.foot_radius * s[3],
+        slope=gbt.slope * s[4],
+    )
+    gait = jw.find_gait(model, guess=[0.68302427, -2.18549975, 1.38481867], throw=False)
+    assert gait.result == R.not_converged
