@@ -122,7 +122,7 @@ def as_guess(model, guess):
     return guess
 
 
-def _verify(model, x, records, residual, tol, period, integrator):
+def _verify(model, x, records, residual, tol, period):
     ok = records.result == RESULTS.successful
     first_bad = jnp.argmin(ok)
     result = RESULTS.where(
@@ -224,7 +224,7 @@ def _solve(model, x0, period, tol, max_steps, integrator):
     residual = jnp.max(jnp.abs(xk - x))
     multipliers = jnp.linalg.eigvals(jac)
     radius = jnp.max(jnp.abs(multipliers))
-    result, energy_error = _verify(model, x, records, residual, tol, period, integrator)
+    result, energy_error = _verify(model, x, records, residual, tol, period)
     # Newton's failure comes first: the physical checks of a point that is not a
     # fixed point say nothing about a gait.
     result = RESULTS.where(

@@ -7,7 +7,14 @@ import jax.tree_util as jtu
 import numpy as np
 
 from ._config import float64
-from ._gait import Gait, _solve, as_guess, canonical_model, fixed_point
+from ._gait import (
+    Gait,
+    _raise_if_failed,
+    _solve,
+    as_guess,
+    canonical_model,
+    fixed_point,
+)
 from ._hybrid import Integrator
 from ._results import RESULTS
 from ._stride import stride_power
@@ -144,8 +151,6 @@ def sensitivity(
     args = (int(period), float(tol), int(max_steps), integrator)
     gait = _solve(model, x0, *args)
     if throw:
-        from ._gait import _raise_if_failed
-
         gait = _raise_if_failed(gait)
     ok = gait.result == RESULTS.successful
     start = jnp.where(ok, gait.state, x0)

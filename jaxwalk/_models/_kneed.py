@@ -147,10 +147,9 @@ class KneedWalker(AbstractWalker):
         lt, ls = self.thigh_length, self.shank_length
         mt, ms = self.thigh_mass, self.shank_mass
         ct, cs = self.thigh_com, self.shank_com
-        # A segment of length l and mass m whose CoM sits at c from one end has at
-        # least the inertia of two point masses at its ends with that CoM:
-        # I >= m c (l - c) would be the two-end-mass bound; any mass distribution
-        # on [0, l] has I_com <= m c (l - c). Zero (point mass) is attainable.
+        # Attainable inertia: any mass distribution on a segment [0, l] with its CoM
+        # at c has a CoM inertia of at most m c (l - c) (all mass at the two ends);
+        # zero (a point mass) is attainable.
         return [
             ("thigh_mass", mt > 0, "thigh_mass > 0"),
             ("shank_mass", ms > 0, "shank_mass > 0"),
