@@ -6,7 +6,13 @@ import jax
 import jax.numpy as jnp
 import optimistix as optx
 
-from ._mechanics import accelerations, energy, impact, kinetic_energy
+from ._mechanics import (
+    _energy_weights,
+    accelerations,
+    energy,
+    impact,
+    kinetic_energy,
+)
 from ._models._guards import ARM_ANGLE
 from ._results import RESULTS
 
@@ -121,9 +127,9 @@ def ground_reaction(model, phase, q, qd):
     stance foot is loaded.
     """
     m, _ = model.masses()
-    w = model.row_weights(phase)
+    w = _energy_weights(model, phase)
     if w is not None:
-        m = m * w[0]
+        m = m * w
     qdd = accelerations(model, phase, q, qd)
 
     def velocity(q_, qd_):
@@ -151,11 +157,6 @@ def _impact_is_unilateral(model, pre, post, q, qd, nu, nud, weights):
     return (impulse_y >= 0) & (trailing[1] >= -scale)
 
 
-def _weights0(model, phase):
-    w = model.row_weights(phase)
-    return None if w is None else w[0]
-
-
 def step(model, x, opts, *, dense=False):
     """Run one step from the section state `x`; returns `(StepRecord, phase_solutions)`."""
     # An absurd start (a diverging Newton iterate: non-finite, the stance leg past
@@ -164,7 +165,8 @@ def step(model, x, opts, *, dense=False):
     # and the step is marked failed, with a NaN section.
     rate = jnp.abs(x[1:]) * model.time_scale()
     sane = jnp.all(jnp.isfinite(x)) & (jnp.abs(x[0]) < jnp.pi / 2) & jnp.all(rate < 50)
-    standin = jnp.stack([0.2, -0.2, -0.2]) / jnp.stack([1.0, *[model.time_scale()] * 2])
+    ts = model.time_scale()
+    standin = jnp.stack([jnp.asarray(0.2), -0.2 / ts, -0.2 / ts])
     x_input = x
     x = jnp.where(sane, x, standin)
     q, qd = section_to_state(model, x)
@@ -211,7 +213,10 @@ def step(model, x, opts, *, dense=False):
                 result,
             )
         nu, nud = impact(model, phase, q_end, qd_end)
-        w_pre, w_post = _weights0(model, phase), _weights0(model, post_phase)
+        w_pre, w_post = (
+            _energy_weights(model, phase),
+            _energy_weights(model, post_phase),
+        )
         loss = kinetic_energy(model, post_phase, nu, nud, w_post) - kinetic_energy(
             model, phase, q_end, qd_end, w_pre
         )
