@@ -32,3 +32,14 @@ def field_derivative(fn, model, name, rel_step):
     if p == 0:
         return (-3 * at(p) + 4 * at(p + h) - at(p + 2 * h)) / (2 * h)
     return (at(p + h) - at(p - h)) / (2 * h)
+
+
+#: Fields varied by the random-walker tests (and benchmarks/random_walkers.py).
+VARIED = ("thigh_mass", "shank_mass", "shank_length", "foot_radius", "slope")
+
+
+def scaled(model, scales):
+    """`model` with each of `VARIED` multiplied by the matching scale."""
+    return dataclasses.replace(
+        model, **{f: getattr(model, f) * s for f, s in zip(VARIED, scales, strict=True)}
+    )

@@ -2,14 +2,14 @@
 number that looks right. Fixed seed, few examples in CI; `--hypothesis-large` for
 a long run."""
 
-import dataclasses
-
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, seed, settings
 from hypothesis import strategies as st
 
 import jaxwalk as jw
+
+from .helpers import scaled
 
 
 def _examples(request, small):
@@ -48,14 +48,7 @@ def test_random_gbt_walkers_and_guesses(gbt, gbt_gait, n_examples):
         noise=st.lists(st.floats(-0.15, 0.15), min_size=3, max_size=3),
     )
     def check(scale, noise):
-        model = dataclasses.replace(
-            gbt,
-            thigh_mass=gbt.thigh_mass * scale[0],
-            shank_mass=gbt.shank_mass * scale[1],
-            shank_length=gbt.shank_length * scale[2],
-            foot_radius=gbt.foot_radius * scale[3],
-            slope=gbt.slope * scale[4],
-        )
+        model = scaled(gbt, scale)
         guess = np.asarray(gbt_gait.state) * (1 + np.asarray(noise))
         _check(jw.find_gait(model, guess=guess, throw=False))
 

@@ -5,6 +5,8 @@ import pytest
 
 import jaxwalk as jw
 
+from .helpers import scaled
+
 R = jw.RESULTS
 SIMPLEST = jw.SimplestWalker(0.009)
 
@@ -59,16 +61,7 @@ def test_diverging_newton_on_a_real_walker_fails_cleanly(gbt):
     # Found by benchmarks/random_walkers.py (seed 0, point 887): Newton diverges to
     # rates of 1e40 rad/s; such states are no longer integrated (they overflowed in
     # the event root finder, which raised through throw=False).
-    import dataclasses
-
     s = [1.08356039, 1.03633025, 0.95291252, 1.07849675, 1.09739838]
-    model = dataclasses.replace(
-        gbt,
-        thigh_mass=gbt.thigh_mass * s[0],
-        shank_mass=gbt.shank_mass * s[1],
-        shank_length=gbt.shank_length * s[2],
-        foot_radius=gbt.foot_radius * s[3],
-        slope=gbt.slope * s[4],
-    )
+    model = scaled(gbt, s)
     gait = jw.find_gait(model, guess=[0.68302427, -2.18549975, 1.38481867], throw=False)
     assert gait.result == R.not_converged
