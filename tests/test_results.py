@@ -25,6 +25,9 @@ SIMPLEST = jw.SimplestWalker(0.009)
         (jw.presets.gb_female(), [0.77, -0.3, 1.3], R.foot_below_ground_at_knee_lock),
         # GB/T walker: the swing foot meets the ground before the legs separate.
         (jw.presets.gb_female(), [0.6, -1.0, 1.3], R.scuffing),
+        # GB/T walker leaning forward but rotating backwards at the start: gravity
+        # turns it round and it completes a step, which is not a forward step.
+        (jw.presets.gb_female(), [0.1, 0.5, 2.0], R.backward_step),
     ],
 )
 def test_simulated_failures_have_their_codes(model, start, code):
