@@ -14,7 +14,7 @@ from ._models._validate import rules_ok
 from ._results import RESULTS
 from ._stride import stride_power
 
-__all__ = ["Gait", "find_gait", "fixed_point", "canonical_model", "as_guess"]
+__all__ = ["Gait", "find_gait", "fixed_point", "canonical_model", "as_guess", "prepare"]
 
 #: Relative tolerance of the energy balance "impact losses = potential energy
 #: released" over one period. Integration at rtol 1e-11 conserves energy to ~1e-10;
@@ -287,14 +287,21 @@ def find_gait(
     **Raises:** `ValueError` for a bad `period` or `guess`; `RuntimeError` with the
     failure's message if `throw=True` and no verified gait was found.
     """
+    model, x0, args = prepare(model, guess, period, tol, max_steps, integrator)
+    gait = _solve(model, x0, *args)
+    if throw:
+        gait = _raise_if_failed(gait)
+    return gait
+
+
+def prepare(model, guess, period, tol, max_steps, integrator):
+    """Check and canonicalise the arguments shared by the gait entry points:
+    returns `(model, x0, (period, tol, max_steps, integrator))`."""
     if not isinstance(period, int | np.integer) or period < 1:
         raise ValueError(f"period must be a positive integer, got {period!r}")
     model = canonical_model(model)
     x0 = as_guess(model, guess)
-    gait = _solve(model, x0, int(period), float(tol), int(max_steps), integrator)
-    if throw:
-        gait = _raise_if_failed(gait)
-    return gait
+    return model, x0, (int(period), float(tol), int(max_steps), integrator)
 
 
 def _raise_if_failed(gait):

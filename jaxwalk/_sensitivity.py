@@ -11,9 +11,8 @@ from ._gait import (
     Gait,
     _raise_if_failed,
     _solve,
-    as_guess,
-    canonical_model,
     fixed_point,
+    prepare,
 )
 from ._hybrid import Integrator
 from ._results import RESULTS
@@ -144,11 +143,7 @@ def sensitivity(
         raise ValueError(
             f"unknown output {output!r}; choose one of {', '.join(OUTPUTS)}"
         )
-    if not isinstance(period, int | np.integer) or period < 1:
-        raise ValueError(f"period must be a positive integer, got {period!r}")
-    model = canonical_model(model)
-    x0 = as_guess(model, guess)
-    args = (int(period), float(tol), int(max_steps), integrator)
+    model, x0, args = prepare(model, guess, period, tol, max_steps, integrator)
     gait = _solve(model, x0, *args)
     if throw:
         gait = _raise_if_failed(gait)

@@ -56,19 +56,11 @@ class Simulation(eqx.Module):
             "step_length_m": np.asarray(s.step_length),
             "speed_m_per_s": np.asarray(self.speed),
             "event_times_s": np.asarray(s.event_times),
-            "result": [RESULTS[r] or "ok" for r in _items(s.result)],
+            "result": [
+                RESULTS[jax.tree_util.tree_map(lambda a, i=i: a[i], s.result)] or "ok"
+                for i in range(len(np.asarray(self.alive)))
+            ],
         }
-
-
-def _items(result):
-    values = np.asarray(result._value).ravel()
-    return [RESULTS.successful if v == 0 else _item(int(v)) for v in values]
-
-
-def _item(v):
-    return jax.tree_util.tree_map(
-        lambda _: np.asarray(v, dtype=np.int32), RESULTS.successful
-    )
 
 
 def _pad3(a):

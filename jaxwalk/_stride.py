@@ -7,13 +7,7 @@ import jax.numpy as jnp
 from ._hybrid import step
 from ._results import RESULTS
 
-__all__ = ["stride_map", "stride_power"]
-
-
-def stride_map(model, x, integrator):
-    """`P(x)`: the section state after one step from section state `x`."""
-    record, _ = step(model, x, integrator)
-    return record.section, record
+__all__ = ["stride_power"]
 
 
 @eqx.filter_jit
