@@ -1,10 +1,14 @@
 """jaxwalk: differentiable passive dynamic walkers in JAX."""
 
+from . import axes as axes
 from . import presets as presets
 from ._gait import Gait as Gait
 from ._gait import find_gait as find_gait
 from ._hybrid import Integrator as Integrator
 from ._hybrid import StepRecord as StepRecord
+from ._io import load_model as load_model
+from ._io import model_to_dict as model_to_dict
+from ._io import write_json as write_json
 from ._mechanics import accelerations as accelerations
 from ._mechanics import energy as energy
 from ._mechanics import impact as impact
@@ -14,13 +18,21 @@ from ._models._compass import CompassWalker as CompassWalker
 from ._models._kneed import KneedWalker as KneedWalker
 from ._models._simplest import SimplestWalker as SimplestWalker
 from ._results import RESULTS as RESULTS
-
-__version__ = "0.1.0"
-from ._io import load_model as load_model
-from ._io import model_to_dict as model_to_dict
-from ._io import write_json as write_json
 from ._sensitivity import OUTPUTS as OUTPUTS
 from ._sensitivity import Sensitivity as Sensitivity
 from ._sensitivity import sensitivity as sensitivity
 from ._simulate import Simulation as Simulation
 from ._simulate import simulate as simulate
+from ._sweep import Sweep as Sweep
+from ._sweep import sweep as sweep
+
+__version__ = "0.1.0"
+from ._bifurcation import Bifurcation as Bifurcation
+from ._bifurcation import bifurcation as bifurcation
+from ._continuation import Branch as Branch
+from ._continuation import BranchPoint as BranchPoint
+from ._continuation import continuation as continuation
+from ._continuation import switch_branch as switch_branch
+from ._reproduce import reproduce as reproduce
+from ._walk import Walk as Walk
+from ._walk import walk as walk

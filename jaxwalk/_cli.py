@@ -200,6 +200,188 @@ def _cmd_simulate(args, model):
     return 0 if bool(np.all(np.asarray(sim.alive))) else 1
 
 
+def _parse_values(text, flag):
+    """`START:STOP:N` (inclusive linspace) or `V1,V2,...` as a float array."""
+    try:
+        if ":" in text:
+            start, stop, n = text.split(":")
+            n = int(n)
+            if n < 1:
+                raise ValueError
+            return np.linspace(float(start), float(stop), n)
+        return np.array([float(v) for v in text.split(",")])
+    except ValueError:
+        raise UserError(
+            f"{flag} expects START:STOP:N or V1,V2,...; got {text!r}"
+        ) from None
+
+
+def _write_csv(args, obj):
+    if getattr(args, "csv", None) is None:
+        return
+    try:
+        obj.to_csv(args.csv, force=args.force)
+    except FileExistsError as e:
+        raise UserError(str(e)) from None
+
+
+def _cmd_sweep(args, model):
+    import jaxwalk as jw
+
+    axes = {}
+    for item in args.axis or []:
+        if "=" not in item:
+            raise UserError(
+                f"--axis expects NAME=START:STOP:N or NAME=V1,V2; got {item!r}"
+            )
+        name, values = item.split("=", 1)
+        axes[name.strip()] = _parse_values(values, "--axis")
+    if not axes:
+        raise UserError("sweep needs at least one --axis NAME=START:STOP:N")
+    try:
+        sw = jw.sweep(
+            model,
+            guess=_parse_guess(args.guess),
+            period=args.period,
+            gradients=("speed",) if args.gradients else False,
+            progress=None,
+            **axes,
+        )
+    except ValueError as e:
+        raise UserError(str(e)) from None
+    _write_csv(args, sw)
+    df = sw.to_dataframe()
+    if args.json:
+        print(df.to_json(orient="records", indent=2))
+    else:
+        cols = [c for c in df.columns if c.split(" [")[0] in axes]
+        cols += ["speed [m/s]", "step_time [s]", "spectral_radius [1]", "stable"]
+        if args.gradients:
+            cols += [
+                c
+                for c in df.columns
+                if c.startswith("d_speed/d_") and c.split("d_speed/d_")[1] in axes
+            ]
+        cols += ["result"]
+        print(sw)
+        print(df[cols].to_string(index=False, float_format=lambda v: f"{v:.6g}"))
+    return 0 if sw.ok.any() else 1
+
+
+def _cmd_walk(args, model):
+    import jaxwalk as jw
+
+    start = _parse_guess(args.guess)
+    if start is None:
+        g = jw.find_gait(model, throw=False)
+        start = (
+            np.asarray(g.state) * (1 + 1e-4)
+            if g.result == jw.RESULTS.successful
+            else None
+        )
+    try:
+        w = jw.walk(model, start, steps=args.steps, transient=args.transient)
+    except ValueError as e:
+        raise UserError(str(e)) from None
+    data = {
+        "attractor": w.kind(),
+        "steps_walked": int(w.steps_walked),
+        "mean_speed_m_per_s": float(w.mean_speed),
+        "final_state": _jsonable(np.asarray(w.sections)[int(w.steps_walked) - 1])
+        if int(w.steps_walked)
+        else None,
+    }
+    _write_out(args, data)
+    if args.json:
+        print(json.dumps(data, indent=2))
+    else:
+        print(w)
+    if args.animate:
+        n = min(args.animate_steps, int(w.steps_walked)) or 1
+        first = max(int(w.steps_walked) - n - 1, 0)
+        x0 = np.asarray(w.sections)[first - 1] if first > 0 else start
+        sim = jw.simulate(model, x0, steps=n)
+        from . import animation
+
+        try:
+            animation.save(sim, args.animate, force=args.force)
+        except (FileExistsError, ValueError) as e:
+            raise UserError(str(e)) from None
+        print(f"wrote {args.animate}")
+    return 1 if bool(w.fell) else 0
+
+
+def _cmd_bifurcation(args, model):
+    import jaxwalk as jw
+
+    values = _parse_values(args.values, "--values")
+    try:
+        b = jw.bifurcation(
+            model,
+            args.parameter,
+            values,
+            steps=args.steps,
+            transient=args.transient,
+            guess=_parse_guess(args.guess),
+        )
+    except ValueError as e:
+        raise UserError(str(e)) from None
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        from . import plot
+
+        ax = plot.bifurcation(b)
+        if os.path.exists(args.plot) and not args.force:
+            raise UserError(f"{args.plot!r} exists; pass --force to overwrite it")
+        ax.figure.savefig(args.plot, dpi=120)
+        plt.close(ax.figure)
+    data = [
+        {
+            "value": float(v),
+            "period1_stable": bool(s),
+            "period1_exists": bool(ok),
+            "attractor": k,
+            "mean_speed_m_per_s": float(m),
+        }
+        for v, s, ok, k, m in zip(
+            b.values,
+            np.asarray(b.branch.gait.stable),
+            b.branch.ok,
+            b.kinds(),
+            np.asarray(b.attractor.mean_speed),
+            strict=True,
+        )
+    ]
+    _write_out(args, data)
+    if args.json:
+        print(json.dumps(data, indent=2))
+    else:
+        print(b)
+    return 0
+
+
+def _cmd_reproduce(args):
+    import jaxwalk as jw
+
+    try:
+        s = jw.reproduce(
+            args.out,
+            points=args.points,
+            steps=args.steps,
+            transient=args.transient,
+            force=args.force,
+            progress=None,
+        )
+    except (FileExistsError, ValueError) as e:
+        raise UserError(str(e)) from None
+    print(f"wrote {len(s['files'])} files to {args.out}; see {args.out}/report.md")
+    return 0
+
+
 def _parser():
     p = argparse.ArgumentParser(
         prog="jaxwalk",
@@ -247,13 +429,48 @@ def _parser():
     )
     w = sub.add_parser("simulate", parents=[common], help="simulate steps from a state")
     w.add_argument("--steps", type=int, default=10)
+    sw = sub.add_parser("sweep", parents=[common], help="gaits on a parameter grid")
+    sw.add_argument(
+        "--axis",
+        action="append",
+        metavar="NAME=START:STOP:N",
+        help="a model field or derived axis (shank_ratio, leg_length, "
+        "shank_length_fixed_leg, foot_radius_fraction); repeatable",
+    )
+    sw.add_argument("--gradients", action="store_true", help="exact d speed / d field")
+    sw.add_argument("--csv", metavar="FILE", help="write the table as CSV")
+    wk = sub.add_parser(
+        "walk", parents=[common], help="walk many steps; classify the attractor"
+    )
+    wk.add_argument("--steps", type=int, default=300)
+    wk.add_argument("--transient", type=int, default=None)
+    wk.add_argument(
+        "--animate", metavar="FILE.gif", help="write a stick-figure animation"
+    )
+    wk.add_argument("--animate-steps", type=int, default=4)
+    bf = sub.add_parser(
+        "bifurcation", parents=[common], help="attractors along a parameter"
+    )
+    bf.add_argument("--parameter", default="slope")
+    bf.add_argument("--values", required=True, metavar="START:STOP:N")
+    bf.add_argument("--steps", type=int, default=400)
+    bf.add_argument("--transient", type=int, default=None)
+    bf.add_argument("--plot", metavar="FILE.png")
+    rp = sub.add_parser(
+        "reproduce", help="the paper's Figs 4-7 study, figures and report"
+    )
+    rp.add_argument("--out", required=True, metavar="DIR")
+    rp.add_argument("--points", type=int, default=11)
+    rp.add_argument("--steps", type=int, default=300)
+    rp.add_argument("--transient", type=int, default=200)
+    rp.add_argument("--force", action="store_true", help="overwrite existing files")
     return p
 
 
 def main(argv=None):
     """Entry point of the `jaxwalk` console script; returns the exit code."""
     args = _parser().parse_args(argv)
-    if args.period < 1:
+    if getattr(args, "period", 1) < 1:
         print("jaxwalk: error: --period must be >= 1", file=sys.stderr)
         return 2
     os.environ.setdefault("JAX_ENABLE_X64", "1")
@@ -264,11 +481,16 @@ def main(argv=None):
     # equinox error callbacks are not cached.)
     jax.config.update("jax_enable_x64", True)
     try:
+        if args.command == "reproduce":
+            return _cmd_reproduce(args)
         model = _build_model(args)
         command = {
             "gait": _cmd_gait,
             "sensitivity": _cmd_sensitivity,
             "simulate": _cmd_simulate,
+            "sweep": _cmd_sweep,
+            "walk": _cmd_walk,
+            "bifurcation": _cmd_bifurcation,
         }[args.command]
         return command(args, model)
     except UserError as e:

@@ -13,7 +13,7 @@ from ._models._kneed import KneedWalker
 from ._models._simplest import SimplestWalker
 from ._presets import gb_female
 
-__all__ = ["load_model", "model_to_dict", "write_json"]
+__all__ = ["load_model", "model_to_dict", "write_json", "write_text"]
 
 _MODELS = {"kneed": KneedWalker, "compass": CompassWalker, "simplest": SimplestWalker}
 _PRESETS = ("gb-female", "none")
@@ -109,16 +109,21 @@ def write_json(path, data, *, force: bool = False):
     **Raises:** `FileExistsError` if `path` exists and `force` is false; the old
     file is left untouched if anything fails.
     """
+    text = json.dumps(data, indent=2)  # fails before anything is written
+    write_text(path, text + "\n", force=force)
+
+
+def write_text(path, text: str, *, force: bool = False):
+    """Write `text` to `path` atomically; an existing file needs `force=True`."""
     path = Path(path)
     if path.exists() and not force:
         raise FileExistsError(
             f"{str(path)!r} exists; pass force=True (CLI: --force) to overwrite it"
         )
-    text = json.dumps(data, indent=2)  # fails before anything is written
     fd, tmp = tempfile.mkstemp(dir=path.parent or ".", prefix=f".{path.name}.")
     try:
         with os.fdopen(fd, "w") as f:
-            f.write(text + "\n")
+            f.write(text)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)

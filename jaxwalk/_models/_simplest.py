@@ -90,8 +90,10 @@ class SimplestWalker(AbstractWalker):
         return (0, 2, 1)
 
     def default_guess(self):
-        # Near Garcia's stable long-period gait at γ = 0.009.
-        return jnp.array([0.2, -0.2, -0.18])
+        # Garcia's long-period gait: θ* ≈ 0.96 γ^(1/3), θ̇* ≈ -θ*, and the swing
+        # leg's rate after heel strike θ̇*(1 - cos 2θ*).
+        theta = 0.96 * jnp.cbrt(jnp.abs(self.slope))
+        return jnp.stack([theta, -theta, -theta * (1 - jnp.cos(2 * theta))])
 
     def validation_errors(self):
         s = self.slope

@@ -1,0 +1,249 @@
+"""Sweep axes: a model field, or a derived body measure the paper varies.
+
+An `Axis` maps a value to a changed model. Plain fields change one number; derived
+axes keep a body consistent while one measure changes. The choices (stated once):
+
+* A segment whose length changes keeps its mass and its CoM *fraction* (CoM /
+  length), and its inertia about the CoM scales with length² (the same body shape,
+  stretched: the radius of gyration is a fixed fraction of the length).
+* `foot_radius_fraction` sets `r = f × leg length` after every other axis, so it can
+  be combined with a leg-length axis.
+"""
+
+import dataclasses
+from collections.abc import Callable
+
+import equinox as eqx
+import numpy as np
+
+from ._models._compass import CompassWalker
+from ._models._kneed import KneedWalker
+
+__all__ = [
+    "Axis",
+    "field",
+    "shank_length",
+    "shank_ratio",
+    "leg_length",
+    "foot_radius_fraction",
+    "as_axis",
+]
+
+
+class Axis(eqx.Module):
+    """One sweep dimension.
+
+    - `name`: column name in tables and plots; `unit`: its unit.
+    - `values`: `(n,)` float64 NumPy array.
+    - `apply(model, value) -> model`: the changed walker (concrete values; it may
+      raise `ValueError` for a non-physical one, which a sweep records per point).
+    - `order`: axes are applied in increasing order (ties keep the given order).
+    """
+
+    name: str = eqx.field(static=True)
+    values: np.ndarray = eqx.field(converter=lambda v: np.asarray(v, np.float64))
+    apply: Callable = eqx.field(static=True)
+    unit: str = eqx.field(static=True, default="")
+    order: int = eqx.field(static=True, default=0)
+
+    def __check_init__(self):
+        v = self.values
+        if v.ndim != 1 or v.size == 0 or not np.all(np.isfinite(v)):
+            raise ValueError(
+                f"axis {self.name!r} needs a non-empty 1-D array of finite values; "
+                f"got shape {v.shape}."
+            )
+
+
+def _values(values):
+    return np.atleast_1d(np.asarray(values, dtype=np.float64))
+
+
+def _replace(model, **changes):
+    return dataclasses.replace(model, **changes)
+
+
+_UNITS = {
+    "slope": "rad",
+    "gravity": "m/s²",
+    "foot_radius": "m",
+}
+
+
+def _unit(name):
+    if name in _UNITS:
+        return _UNITS[name]
+    if name.endswith("_mass"):
+        return "kg"
+    if name.endswith("_inertia"):
+        return "kg m²"
+    if name.endswith(("_length", "_com")):
+        return "m"
+    return ""
+
+
+@dataclasses.dataclass(frozen=True)
+class SetField:
+    """`apply` of a field axis: `model` with field `name` set to the value (works on
+    traced values too; compares by name, so jit caches on it)."""
+
+    name: str
+
+    def __call__(self, model, value):
+        return _replace(_check_field(model, self.name), **{self.name: value})
+
+
+def field(name: str, values) -> Axis:
+    """Sweep the model field `name` over `values` (its own units)."""
+    return Axis(
+        name=name, values=_values(values), apply=SetField(name), unit=_unit(name)
+    )
+
+
+def _check_field(model, name):
+    fields = tuple(model.__dataclass_fields__)
+    if name not in fields:
+        raise ValueError(
+            f"{type(model).__name__} has no field {name!r}; sweepable fields are "
+            f"{', '.join(fields)} (or a derived axis from jaxwalk.axes)."
+        )
+    return model
+
+
+def _need(model, cls, axis):
+    if not isinstance(model, cls):
+        raise ValueError(
+            f"axis {axis!r} needs a {cls.__name__}, got {type(model).__name__}."
+        )
+
+
+def _segment(model, prefix, length):
+    """Changes that stretch segment `prefix` to `length` (mass and shape kept)."""
+    s = length / getattr(model, f"{prefix}_length")
+    return {
+        f"{prefix}_length": length,
+        f"{prefix}_com": getattr(model, f"{prefix}_com") * s,
+        f"{prefix}_inertia": getattr(model, f"{prefix}_inertia") * s**2,
+    }
+
+
+# Module-level `apply` functions: stable identities, so jit caches on them, and
+# plain arithmetic, so they work on traced values (continuation differentiates them).
+def _shank_at_fixed_leg(model, shank):
+    _need(model, KneedWalker, "shank length at fixed leg length")
+    leg = model.thigh_length + model.shank_length
+    return _replace(
+        model,
+        **_segment(model, "shank", shank),
+        **_segment(model, "thigh", leg - shank),
+    )
+
+
+def _shank_at_fixed_thigh(model, shank):
+    _need(model, KneedWalker, "shank_length")
+    return _replace(model, **_segment(model, "shank", shank))
+
+
+def _shank_ratio(model, ratio):
+    _need(model, KneedWalker, "shank_ratio")
+    return _shank_at_fixed_leg(model, ratio * (model.thigh_length + model.shank_length))
+
+
+def _scale_leg(model, length, scale_foot):
+    s = length / model.length()
+    if isinstance(model, KneedWalker):
+        changes = {
+            **_segment(model, "thigh", model.thigh_length * s),
+            **_segment(model, "shank", model.shank_length * s),
+        }
+    elif isinstance(model, CompassWalker):
+        changes = _segment(model, "leg", length)
+    else:
+        raise ValueError(
+            f"axis 'leg_length' needs a KneedWalker or CompassWalker, got "
+            f"{type(model).__name__}."
+        )
+    if scale_foot:
+        changes["foot_radius"] = model.foot_radius * s
+    return _replace(model, **changes)
+
+
+def _leg_length(model, length):
+    return _scale_leg(model, length, False)
+
+
+def _leg_length_scaled_foot(model, length):
+    return _scale_leg(model, length, True)
+
+
+def _foot_fraction(model, fraction):
+    return _replace(model, foot_radius=fraction * model.length())
+
+
+def shank_length(values, *, keep: str = "thigh") -> Axis:
+    """Shank length (knee to sole, i.e. shank + foot height), m.
+
+    `keep="thigh"`: the thigh is unchanged and the leg grows with the shank;
+    `keep="leg"`: the leg length is fixed and the thigh takes up the difference.
+    """
+    if keep == "thigh":
+        apply, name = _shank_at_fixed_thigh, "shank_length"
+    elif keep == "leg":
+        apply, name = _shank_at_fixed_leg, "shank_length_fixed_leg"
+    else:
+        raise ValueError(f"keep must be 'thigh' or 'leg', got {keep!r}")
+    return Axis(name=name, values=_values(values), apply=apply, unit="m")
+
+
+def shank_ratio(values) -> Axis:
+    """Shank length / leg length at fixed leg length (dimensionless)."""
+    return Axis(
+        name="shank_ratio", values=_values(values), apply=_shank_ratio, unit="1"
+    )
+
+
+def leg_length(values, *, scale_foot: bool = False) -> Axis:
+    """Whole-leg scaling to a leg length (hip to sole), m.
+
+    Every segment length scales by the same factor, CoM fractions are kept, inertias
+    scale with length² at fixed mass. The foot radius stays in metres unless
+    `scale_foot=True` (then `r / L` is kept).
+    """
+    apply = _leg_length_scaled_foot if scale_foot else _leg_length
+    return Axis(name="leg_length", values=_values(values), apply=apply, unit="m")
+
+
+def foot_radius_fraction(values) -> Axis:
+    """Foot radius as a fraction of the leg length, `r = f × L` (applied last)."""
+    return Axis(
+        name="foot_radius_fraction",
+        values=_values(values),
+        apply=_foot_fraction,
+        unit="× leg length",
+        order=1,
+    )
+
+
+DERIVED = {
+    "shank_length_fixed_leg": lambda v: shank_length(v, keep="leg"),
+    "shank_ratio": shank_ratio,
+    "leg_length": leg_length,
+    "foot_radius_fraction": foot_radius_fraction,
+}
+
+
+def as_axis(model, name, values) -> Axis:
+    """An `Axis` from a keyword of `sweep`: a model field (which wins) or the name of
+    a derived axis (`shank_length_fixed_leg`, `shank_ratio`, `leg_length`,
+    `foot_radius_fraction`)."""
+    if isinstance(values, Axis):
+        return values
+    if name in model.__dataclass_fields__:
+        return field(name, values)
+    if name in DERIVED:
+        return DERIVED[name](values)
+    raise ValueError(
+        f"{type(model).__name__} has no field {name!r}; sweepable fields are "
+        f"{', '.join(model.__dataclass_fields__)}; derived axes are "
+        f"{', '.join(DERIVED)}."
+    )

@@ -1,0 +1,411 @@
+"""Pseudo-arclength continuation of gait branches, with folds and period doublings.
+
+A branch is the curve `F(x, p) = P^k(x; p) - x = 0` in `(x, p)`. Each step predicts
+along the tangent (the null vector of `[∂F/∂x  ∂F/∂p]`, the implicit derivative
+`dx*/dp` up to scale), then corrects with Newton on `F = 0` plus the arclength
+condition `t · (y - y_pred) = 0`, so it passes through folds where `p` turns back.
+Two test functions mark bifurcations: `det(DP - I)` changes sign at a fold (a
+multiplier through +1), `det(DP + I)` at a period doubling (through -1). Each is
+located by the secant method along the branch to the corrector's tolerance.
+"""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optimistix as optx
+
+from ._axes import DERIVED, SetField
+from ._config import float64
+from ._gait import Gait, _verify, canonical_model, find_gait
+from ._hybrid import Integrator
+from ._results import RESULTS
+from ._stride import stride_power
+
+__all__ = ["Branch", "BranchPoint", "continuation", "switch_branch"]
+
+
+class BranchPoint(eqx.Module):
+    """A bifurcation on a branch: `kind` (`"fold"` or `"period_doubling"`), the
+    parameter `value`, section `state`, `multipliers` there, and `index` (it lies
+    between branch points `index` and `index + 1`)."""
+
+    kind: str = eqx.field(static=True)
+    value: float
+    state: np.ndarray
+    multipliers: np.ndarray
+    index: int
+
+    def __str__(self):
+        return f"{self.kind} at {self.value:.8g}"
+
+
+class Branch(eqx.Module):
+    """A continued gait branch.
+
+    - `parameter`: the axis name; `values` `(n,)` its value along the branch.
+    - `states` `(n, 3)`; `speed` (m/s, horizontal), `step_time` (s) `(n,)`.
+    - `multipliers` `(n, 3)` complex; `stable` `(n,)`; `arclength` `(n,)` (in the
+      scaled `(x, p / scale)` coordinates).
+    - `special`: the `BranchPoint`s found, in order along the branch.
+    - `period`: `k`; `stopped`: why the continuation ended, in words.
+    """
+
+    parameter: str = eqx.field(static=True)
+    period: int = eqx.field(static=True)
+    values: np.ndarray
+    states: np.ndarray
+    speed: np.ndarray
+    step_time: np.ndarray
+    multipliers: np.ndarray
+    stable: np.ndarray
+    arclength: np.ndarray
+    special: tuple
+    stopped: str = eqx.field(static=True)
+    model: eqx.Module
+    apply: object = eqx.field(static=True)
+    scale: float = eqx.field(static=True)
+
+    def folds(self):
+        """Parameter values of the folds found."""
+        return [p.value for p in self.special if p.kind == "fold"]
+
+    def period_doublings(self):
+        """Parameter values of the period doublings found."""
+        return [p.value for p in self.special if p.kind == "period_doubling"]
+
+    def model_at(self, value):
+        """The walker at parameter `value` on this branch's axis."""
+        return self.apply(self.model, value)
+
+    def __str__(self):
+        lines = [
+            f"Branch in {self.parameter} (period {self.period}), {len(self.values)} "
+            f"points, {self.values.min():.6g} .. {self.values.max():.6g}; "
+            f"stopped: {self.stopped}"
+        ]
+        lines += [f"  {p}" for p in self.special]
+        return "\n".join(lines)
+
+
+# ----------------------------------------------------------------- compiled kernels
+def _residual(model, apply, scale, period, integrator, y):
+    m = apply(model, y[3] * scale)
+    xk, records = stride_power(m, y[:3], period, integrator)
+    return xk - y[:3], (m, records)
+
+
+@eqx.filter_jit
+def _evaluate(model, apply, scale, period, tol, integrator, y):
+    """Jacobian `(3, 4)`, multipliers, outputs and verification at branch point `y`."""
+    jac, (m, records) = jax.jacfwd(
+        lambda z: _residual(model, apply, scale, period, integrator, z), has_aux=True
+    )(y)
+    residual = jnp.max(
+        jnp.abs(_residual(model, apply, scale, period, integrator, y)[0])
+    )
+    result, _ = _verify(m, y[:3], records, residual, tol, period)
+    dp = jac[:, :3] + jnp.eye(3)
+    mult = jnp.linalg.eigvals(dp)
+    slope_speed = jnp.sum(records.step_length) / jnp.sum(records.step_time)
+    return dict(
+        jac=jac,
+        multipliers=mult,
+        fold=jnp.linalg.det(jac[:, :3]),
+        pd=jnp.linalg.det(dp + jnp.eye(3)),
+        speed=slope_speed * jnp.cos(m.slope),
+        step_time=jnp.mean(records.step_time),
+        result=result,
+    )
+
+
+@eqx.filter_jit
+def _correct(model, apply, scale, period, tol, max_steps, integrator, y_pred, t):
+    """Newton on `[F(y); t · (y - y_pred)] = 0` from `y_pred`."""
+
+    def g(y, _):
+        f, _aux = _residual(model, apply, scale, period, integrator, y)
+        f = jnp.where(jnp.isfinite(f), f, 1e6)
+        return jnp.concatenate([f, jnp.dot(t, y - y_pred)[None]])
+
+    sol = optx.root_find(
+        g,
+        optx.Newton(rtol=tol, atol=tol),
+        y_pred,
+        max_steps=max_steps,
+        throw=False,
+    )
+    ok = (sol.result == optx.RESULTS.successful) & jnp.all(jnp.isfinite(sol.value))
+    return sol.value, ok, sol.stats["num_steps"]
+
+
+def _tangent(jac, previous):
+    """Unit null vector of the `(3, 4)` Jacobian, oriented along `previous`."""
+    _, _, vt = np.linalg.svd(np.asarray(jac))
+    t = vt[-1]
+    return -t if np.dot(t, previous) < 0 else t
+
+
+def _resolve(model, parameter):
+    """`(apply, name)` of a continuation parameter: a field name or a derived axis."""
+    if parameter in model.__dataclass_fields__:
+        return SetField(parameter), parameter
+    if parameter in DERIVED:
+        return DERIVED[parameter]([0.0]).apply, parameter
+    raise ValueError(
+        f"{type(model).__name__} has no field {parameter!r}; continue in one of "
+        f"{', '.join(model.__dataclass_fields__)} or a derived axis "
+        f"({', '.join(DERIVED)})."
+    )
+
+
+@float64
+def continuation(
+    model,
+    parameter: str,
+    *,
+    stop: float,
+    start: float | None = None,
+    guess=None,
+    period: int = 1,
+    ds: float = 0.02,
+    ds_min: float = 1e-6,
+    ds_max: float = 0.1,
+    max_points: int = 200,
+    tol: float = 1e-10,
+    integrator: Integrator = Integrator(),
+) -> Branch:
+    """Follow the gait branch through `model` in `parameter` towards `stop`.
+
+    **Arguments:**
+
+    - `parameter`: a model field (e.g. `"slope"`) or a derived axis name
+      (`"leg_length"`, `"shank_ratio"`, ...); `start`: its first value (default the
+      model's field value; required for a derived axis).
+    - `stop`: continue until the parameter passes this value (the branch may first
+      turn back at a fold; continuation goes on along it).
+    - `guess`, `period`, `tol`, `integrator`: as in `find_gait`.
+    - `ds`, `ds_min`, `ds_max`: arclength steps in the scaled coordinates
+      `(x, p / scale)`, `scale = max(|start|, 1e-3)`; halved on a failed correction,
+      grown after an easy one.
+    - `max_points`: most branch points.
+
+    **Returns:** a `Branch` with its folds and period doublings located (to the
+    corrector's tolerance). Continuation ends at `stop`, after `max_points`, or where
+    no verified gait can be corrected with `ds >= ds_min` (the walker falls there:
+    `stopped` says so).
+    """
+    model = canonical_model(model)
+    apply, name = _resolve(model, parameter)
+    if start is None:
+        if name not in model.__dataclass_fields__:
+            raise ValueError(f"continuation in derived axis {name!r} needs start=")
+        start = float(getattr(model, name))
+    start, stop = float(start), float(stop)
+    if start == stop:
+        raise ValueError("start and stop must differ")
+    scale = max(abs(start), 1e-3)
+    m0 = canonical_model(apply(model, start))
+    gait = find_gait(m0, guess, period=period, tol=tol, integrator=integrator)
+    args = (apply, scale, int(period))
+    y = np.concatenate([np.asarray(gait.state), [start / scale]])
+    direction = np.sign(stop - start)
+    ev = _evaluate(model, *args, tol, integrator, jnp.asarray(y))
+    t = _tangent(ev["jac"], np.array([0, 0, 0, direction]))
+    if t[3] * direction < 0:
+        t = -t
+    pts = [(y, ev)]
+    arc = [0.0]
+    special = []
+    stopped = f"reached max_points = {max_points}"
+    while len(pts) < max_points:
+        y_new, ok, n_iter, ev_new = None, False, 0, None
+        while ds >= ds_min:
+            y_try, ok, n_iter = _correct(
+                model,
+                *args,
+                tol,
+                20,
+                integrator,
+                jnp.asarray(y + ds * t),
+                jnp.asarray(t),
+            )
+            y_try = np.asarray(y_try)
+            if bool(ok):
+                ev_new = _evaluate(model, *args, tol, integrator, jnp.asarray(y_try))
+                # Accept a verified gait that stayed near the prediction.
+                close = np.linalg.norm(y_try - (y + ds * t)) < 0.5 * ds + 1e-8
+                if _ok(ev_new["result"]) and close:
+                    y_new = y_try
+                    break
+            ds /= 2
+        if y_new is None:
+            stopped = (
+                "no verified gait beyond the last point (the step size fell below "
+                f"ds_min = {ds_min:g}); the walker falls or the branch ends here"
+            )
+            break
+        t_new = _tangent(ev_new["jac"], t)
+        for kind, key in (("fold", "fold"), ("period_doubling", "pd")):
+            if np.sign(float(ev[key])) != np.sign(float(ev_new[key])):
+                special.append(
+                    _locate(
+                        model,
+                        args,
+                        tol,
+                        integrator,
+                        kind,
+                        key,
+                        y,
+                        t,
+                        ev,
+                        y_new,
+                        len(pts) - 1,
+                    )
+                )
+        arc.append(arc[-1] + float(np.linalg.norm(y_new - y)))
+        y, t, ev = y_new, t_new, ev_new
+        pts.append((y, ev))
+        if int(n_iter) <= 3:
+            ds = min(ds * 1.5, ds_max)
+        if (y[3] * scale - stop) * direction >= 0:
+            stopped = f"passed stop = {stop:g}"
+            break
+    ys = np.stack([p[0] for p in pts])
+    evs = [p[1] for p in pts]
+    mult = np.stack([np.asarray(e["multipliers"]) for e in evs])
+    return Branch(
+        parameter=name,
+        period=int(period),
+        values=ys[:, 3] * scale,
+        states=ys[:, :3],
+        speed=np.array([float(e["speed"]) for e in evs]),
+        step_time=np.array([float(e["step_time"]) for e in evs]),
+        multipliers=mult,
+        stable=np.max(np.abs(mult), axis=1) < 1,
+        arclength=np.array(arc),
+        special=tuple(special),
+        stopped=stopped,
+        model=model,
+        apply=apply,
+        scale=scale,
+    )
+
+
+def _locate(model, args, tol, integrator, kind, key, y, t, ev, y_end, index):
+    """Secant (regula falsi, Illinois) on the test function along the arc from `y`."""
+    s_lo, s_hi = 0.0, float(np.dot(y_end - y, t))
+    f_lo = float(ev[key])
+    ev_hi = _evaluate(model, *args, tol, integrator, jnp.asarray(y_end))
+    f_hi = float(ev_hi[key])
+    best_y, best_ev = y_end, ev_hi
+    side = 0
+    for _ in range(40):
+        s = s_hi - f_hi * (s_hi - s_lo) / (f_hi - f_lo)
+        y_s, ok, _ = _correct(
+            model, *args, tol, 20, integrator, jnp.asarray(y + s * t), jnp.asarray(t)
+        )
+        if not bool(ok):
+            s = 0.5 * (s_lo + s_hi)
+            y_s, ok, _ = _correct(
+                model,
+                *args,
+                tol,
+                20,
+                integrator,
+                jnp.asarray(y + s * t),
+                jnp.asarray(t),
+            )
+        y_s = np.asarray(y_s)
+        ev_s = _evaluate(model, *args, tol, integrator, jnp.asarray(y_s))
+        f_s = float(ev_s[key])
+        best_y, best_ev = y_s, ev_s
+        if abs(s_hi - s_lo) < 1e-12 or f_s == 0:
+            break
+        if np.sign(f_s) == np.sign(f_hi):
+            s_hi, f_hi = s, f_s
+            if side == 1:
+                f_lo /= 2
+            side = 1
+        else:
+            s_lo, f_lo = s, f_s
+            if side == -1:
+                f_hi /= 2
+            side = -1
+    scale = args[1]
+    return BranchPoint(
+        kind=kind,
+        value=float(best_y[3] * scale),
+        state=best_y[:3],
+        multipliers=np.asarray(best_ev["multipliers"]),
+        index=index,
+    )
+
+
+@float64
+def switch_branch(
+    branch: Branch,
+    point: BranchPoint,
+    *,
+    offsets=(0.01, 0.03, 0.1),
+    tol: float = 1e-10,
+    integrator: Integrator = Integrator(),
+) -> tuple[eqx.Module, Gait]:
+    """The period-`2k` gait born at a period doubling `point` of `branch`.
+
+    At parameter values `point.value × (1 ± offset)` (a few offsets: right at the
+    doubling the two gaits coincide and Newton on `P^{2k}` is singular), Newton
+    starts from the doubling state displaced along the eigenvector of the multiplier
+    -1 by `±sqrt(offset)` (the period-2 amplitude grows like the square root of the
+    distance), then from the end of a 200-step walk (a supercritical doubling's
+    period-2 gait attracts).
+
+    **Returns:** `(model, gait)`: the walker (on the branch's axis, near the
+    doubling) and its first verified period-`2k` gait, ready for
+    `continuation(model, ..., guess=gait, period=2k)`.
+
+    **Raises:** `ValueError` if `point` is not a period doubling; `RuntimeError` if
+    no period-`2k` gait is found.
+    """
+    if point.kind != "period_doubling":
+        raise ValueError(f"can only switch at a period doubling, got a {point.kind}")
+    from ._walk import walk
+
+    m_pd = canonical_model(branch.model_at(point.value))
+    jac = jax.jacfwd(lambda x: stride_power(m_pd, x, branch.period, integrator)[0])(
+        jnp.asarray(point.state)
+    )
+    w, v = np.linalg.eig(np.asarray(jac))
+    vec = np.real(v[:, np.argmin(np.abs(w + 1))])
+    vec = vec / np.linalg.norm(vec)
+    k2 = 2 * branch.period
+    tried = 0
+    for offset in offsets:
+        for side in (1, -1):
+            m = canonical_model(branch.model_at(point.value * (1 + side * offset)))
+            amp = np.sqrt(offset) * max(abs(point.state[0]), 1e-2)
+            starts = [point.state + a * vec for a in (amp, -amp)]
+            w_end = walk(
+                m,
+                point.state + amp * vec,
+                steps=200,
+                transient=150,
+                integrator=integrator,
+            )
+            if not bool(w_end.fell):
+                starts.append(np.asarray(w_end.sections)[-1])
+            for x0 in starts:
+                tried += 1
+                g = find_gait(
+                    m, x0, period=k2, tol=tol, integrator=integrator, throw=False
+                )
+                if _ok(g.result):
+                    return m, g
+    raise RuntimeError(
+        f"no period-{k2} gait found near the period doubling at {point.value:.6g} "
+        f"(tried {tried} starts at offsets {offsets}); try other offsets"
+    )
+
+
+def _ok(result):
+    return int(np.asarray(result._value)) == int(RESULTS.successful._value)

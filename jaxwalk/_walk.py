@@ -1,0 +1,252 @@
+"""Long walks: what a released walker actually does (falls, settles on a period-k
+gait, or wanders on an aperiodic attractor), and its long-run speed."""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import jax.tree_util as jtu
+import numpy as np
+
+from ._batch import run_chunked, stack_models
+from ._config import float64
+from ._gait import as_guess, canonical_model
+from ._hybrid import Integrator, step
+from ._models._abstract import AbstractWalker
+from ._results import RESULTS
+
+__all__ = ["Walk", "walk"]
+
+
+class Walk(eqx.Module):
+    """`N` steps from a start, and what the walker settled into.
+
+    Per step (NaN after a fall): `sections` `(N, 3)` section state after each heel
+    strike (rad, rad/s); `step_time` (s), `step_length` (m, along the slope),
+    `speed` (m/s, horizontal). `alive` `(N,)`: the step completed.
+
+    Summary (over the *kept* steps, after `transient`):
+
+    - `steps_walked`: completed steps before a fall (`N` if none).
+    - `fell`: the walker fell (or its gait became non-physical) within `N` steps.
+    - `period`: `k >= 1` if the kept section states repeat with period `k` to
+      `tol`; `0` if they never do (aperiodic: chaotic, quasi-periodic, or still
+      converging slowly); `-1` if the walker fell.
+    - `mean_speed`: horizontal distance / time over the kept steps, m/s (NaN if the
+      walker fell).
+    - `result`: the first step's failure code, or successful.
+
+    Batched walks have a leading batch dimension on every field; `kind()` describes
+    each in words.
+    """
+
+    sections: jax.Array
+    step_time: jax.Array
+    step_length: jax.Array
+    speed: jax.Array
+    alive: jax.Array
+    steps_walked: jax.Array
+    fell: jax.Array
+    period: jax.Array
+    mean_speed: jax.Array
+    result: RESULTS
+    transient: int = eqx.field(static=True)
+    tol: float = eqx.field(static=True)
+
+    def kind(self):
+        """What the walker does, in words (a list for a batched walk)."""
+        period = np.asarray(self.period)
+        walked = np.asarray(self.steps_walked)
+        if period.ndim:
+            return [_kind(int(p), int(w)) for p, w in zip(period, walked, strict=True)]
+        return _kind(int(period), int(walked))
+
+    def __str__(self):
+        try:
+            if np.ndim(self.period):
+                return f"Walk (batch of {np.shape(self.period)[0]}): {self.kind()}"
+            lines = [
+                f"Walk of {self.sections.shape[0]} steps (transient {self.transient}): "
+                f"{self.kind()}",
+                f"  mean speed (kept steps)  {float(self.mean_speed):.6f} m/s",
+            ]
+            if not bool(self.fell):
+                st = np.asarray(self.step_time)[self.transient :]
+                lines.append(
+                    f"  step time on attractor   {st.min():.6f} - {st.max():.6f} s"
+                )
+            return "\n".join(lines)
+        except Exception:
+            return eqx.Module.__repr__(self)
+
+
+def _kind(period, walked):
+    if period < 0:
+        return f"fell after {walked} steps"
+    if period == 0:
+        return "aperiodic (no period up to the limit)"
+    return f"period-{period}"
+
+
+def _walk_one(model, x0, steps, transient, max_period, tol, integrator):
+    def body(carry, _):
+        x, alive = carry
+        record, _ = step(model, x, integrator)
+        ok = alive & (record.result == RESULTS.successful)
+        out = (record, ok)
+        return (jnp.where(ok, record.section, x), ok), out
+
+    _, (records, alive) = jax.lax.scan(
+        body, (x0, jnp.asarray(True)), None, length=steps
+    )
+    nan = lambda a: jnp.where(alive.reshape(-1, *[1] * (a.ndim - 1)), a, jnp.nan)  # noqa: E731
+    sections = nan(records.section)
+    step_time = nan(records.step_time)
+    step_length = nan(records.step_length)
+    speed = step_length * jnp.cos(model.slope) / step_time
+    walked = jnp.sum(alive)
+    fell = walked < steps
+    kept = sections[transient:]
+    scale = tol * (1.0 + jnp.max(jnp.abs(kept), axis=0))
+    period = jnp.asarray(0)
+    for k in range(max_period, 0, -1):
+        repeats = jnp.all(jnp.abs(kept[k:] - kept[:-k]) <= scale)
+        period = jnp.where(repeats, k, period)
+    period = jnp.where(fell, -1, period)
+    kt, kl = step_time[transient:], step_length[transient:]
+    mean_speed = jnp.where(
+        fell, jnp.nan, jnp.sum(kl) * jnp.cos(model.slope) / jnp.sum(kt)
+    )
+    first_bad = jnp.argmin(alive)
+    result = RESULTS.where(
+        fell, jtu.tree_map(lambda a: a[first_bad], records.result), RESULTS.successful
+    )
+    return dict(
+        sections=sections,
+        step_time=step_time,
+        step_length=step_length,
+        speed=speed,
+        alive=alive,
+        steps_walked=walked,
+        fell=fell,
+        period=period,
+        mean_speed=mean_speed,
+        result=result,
+    )
+
+
+@eqx.filter_jit
+def _walk_single(model, x0, steps, transient, max_period, tol, integrator):
+    return _walk_one(model, x0, steps, transient, max_period, tol, integrator)
+
+
+@eqx.filter_jit
+def _walk_batch(models, x0s, steps, transient, max_period, tol, integrator):
+    return jax.vmap(
+        lambda m, x: _walk_one(m, x, steps, transient, max_period, tol, integrator)
+    )(models, x0s)
+
+
+def _batched_models(model):
+    """`(stacked model, n)` for a list of walkers or a walker with `(n,)` leaves;
+    `(model, None)` for a single walker."""
+    if isinstance(model, list | tuple):
+        models = [canonical_model(m) for m in model]
+        if not models:
+            raise ValueError("walk needs at least one model")
+        return stack_models(models), len(models)
+    model = canonical_model(model)
+    shapes = {np.shape(x) for x in jtu.tree_leaves(model)}
+    if shapes == {()}:
+        return model, None
+    if len(shapes) != 1 or len(next(iter(shapes))) != 1:
+        raise ValueError(
+            "a batched walker needs every field of the same shape (n,); got "
+            f"{sorted(shapes)}"
+        )
+    return model, next(iter(shapes))[0]
+
+
+@float64
+def walk(
+    model,
+    state=None,
+    *,
+    steps: int = 500,
+    transient: int | None = None,
+    max_period: int = 8,
+    tol: float = 1e-7,
+    batch_size: int = 16,
+    integrator: Integrator = Integrator(),
+) -> Walk:
+    """Release the walker and let it walk `steps` steps; classify where it goes.
+
+    This is the paper's own method (simulate, then read the speed off the settled
+    walk), batched: `model` may be one walker, a list of walkers or a walker with
+    `(n,)` fields, and `state` one section state `(3,)` (or a `Gait`) or `(n, 3)`
+    starts; every combination broadcasts to a batch of `n`.
+
+    **Arguments:**
+
+    - `state`: section state `(q1, q̇1, q̇2)` just after heel strike (rad, rad/s);
+      `None` uses the model's default guess.
+    - `steps`: steps to walk; `transient`: steps discarded before classifying
+      (default `steps // 2`).
+    - `max_period`: longest period looked for; `tol`: relative tolerance on section
+      states for "repeats" (1e-7 ≫ the 1e-10 integration error, ≪ any real motion).
+    - `batch_size`: walks per compiled batch.
+
+    **Returns:** a `Walk` (batched if the inputs were).
+    """
+    for name, v, lo in (("steps", steps, 2), ("max_period", max_period, 1)):
+        if not isinstance(v, int | np.integer) or v < lo:
+            raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")
+    transient = steps // 2 if transient is None else transient
+    if not isinstance(transient, int | np.integer) or not 0 <= transient < steps:
+        raise ValueError(
+            f"transient must be an integer in [0, steps), got {transient!r}"
+        )
+    if steps - transient <= 2 * max_period:
+        raise ValueError(
+            f"keep more than 2 x max_period = {2 * max_period} steps after the "
+            f"transient to classify a period; got {steps - transient}."
+        )
+    stacked, n = _batched_models(model)
+    if state is not None and not isinstance(state, AbstractWalker):
+        arr = getattr(state, "state", state)
+        arr = np.asarray(arr, dtype=np.float64)
+        if arr.ndim == 2:
+            if arr.shape[1] != 3 or (n is not None and arr.shape[0] != n):
+                raise ValueError(
+                    f"states must have shape (n, 3) matching the models; got {arr.shape}"
+                )
+            n = arr.shape[0] if n is None else n
+    args = (int(steps), int(transient), int(max_period), float(tol), integrator)
+    if n is None:
+        x0 = as_guess(stacked, state)
+        out = _walk_single(stacked, x0, *args)
+        return Walk(**out, transient=int(transient), tol=float(tol))
+    if (
+        n is not None
+        and not isinstance(model, list | tuple)
+        and np.ndim(jtu.tree_leaves(stacked)[0]) == 0
+    ):
+        stacked = jtu.tree_map(lambda a: np.repeat(np.asarray(a)[None], n, 0), stacked)
+    x0s = _states(stacked, state, n)
+    out = run_chunked(
+        lambda m, x: _walk_batch(m, x, *args), (stacked, x0s), n, batch_size=batch_size
+    )
+    return Walk(**out, transient=int(transient), tol=float(tol))
+
+
+def _states(stacked, state, n):
+    if state is None:
+        return np.stack(
+            [
+                np.asarray(jtu.tree_map(lambda a, i=i: a[i], stacked).default_guess())
+                for i in range(n)
+            ]
+        )
+    arr = np.asarray(getattr(state, "state", state), dtype=np.float64)
+    if arr.shape == (3,):
+        return np.repeat(arr[None], n, 0)
+    return arr

@@ -1,0 +1,169 @@
+"""Matplotlib figures of gaits, sweeps, sensitivities and bifurcation diagrams.
+
+Every function draws into `ax` (a new figure when `None`) and returns the Axes.
+"""
+
+import numpy as np
+
+__all__ = [
+    "speed_curve",
+    "bifurcation",
+    "multipliers",
+    "sensitivity",
+    "joint_angles",
+    "phase_portrait",
+]
+
+
+def _axes(ax, **kw):
+    if ax is None:
+        import matplotlib.pyplot as plt
+
+        _, ax = plt.subplots(**kw)
+    return ax
+
+
+def speed_curve(
+    x,
+    speed,
+    stable,
+    slope=None,
+    *,
+    ax=None,
+    label=None,
+    color=None,
+    long_run=None,
+    tangent_length=None,
+):
+    """Speed against a parameter: filled markers for stable gaits, open for unstable,
+    the exact gradient `slope = dv/dx` as short tangent segments, and optionally the
+    long-run (attractor) speed as a dashed line with crosses.
+
+    `x`, `speed` (m/s), `stable` (bool), `slope` (m/s per x unit), `long_run` (m/s):
+    arrays of the same length; NaN entries are skipped. Returns the Axes.
+    """
+    ax = _axes(ax)
+    x, speed = np.asarray(x, float), np.asarray(speed, float)
+    stable = np.asarray(stable, bool)
+    ok = np.isfinite(speed)
+    (line,) = ax.plot(x[ok], speed[ok], "-", color=color, label=label, lw=1)
+    color = line.get_color()
+    ax.plot(x[ok & stable], speed[ok & stable], "o", color=color, ms=5)
+    ax.plot(x[ok & ~stable], speed[ok & ~stable], "o", mfc="none", color=color, ms=5)
+    if slope is not None:
+        slope = np.asarray(slope, float)
+        half = (tangent_length or 0.35 * (np.ptp(x) / max(len(x) - 1, 1))) / 2
+        for xi, vi, si in zip(x[ok], speed[ok], slope[ok], strict=True):
+            if np.isfinite(si):
+                ax.plot(
+                    [xi - half, xi + half],
+                    [vi - si * half, vi + si * half],
+                    "-",
+                    color="k",
+                    lw=1.5,
+                    alpha=0.7,
+                )
+    if long_run is not None:
+        lr = np.asarray(long_run, float)
+        good = np.isfinite(lr)
+        ax.plot(x[good], lr[good], "x--", color=color, ms=5, lw=0.8)
+    ax.set_ylabel("walking speed (m/s)")
+    return ax
+
+
+def bifurcation(diagram, *, what="step_time", ax=None, branch=True):
+    """A `jaxwalk.Bifurcation`: the kept steps of each attractor (dots) and, on a
+    twin axis when `what="step_time"`, the period-1 gait's step time (solid where
+    stable, dotted where not). Returns the Axes."""
+    ax = _axes(ax)
+    x, y = diagram.visited(what)
+    ax.plot(x, y, ",", color="k", alpha=0.6)
+    ax.plot(x, y, ".", color="k", ms=1.5, alpha=0.4)
+    if branch and what == "step_time":
+        st = np.asarray(diagram.branch.gait.step_time)
+        stable = np.asarray(diagram.branch.gait.stable)
+        v = diagram.values
+        ax.plot(
+            v,
+            np.where(stable, st, np.nan),
+            "-",
+            color="C0",
+            lw=1.5,
+            label="period-1 (stable)",
+        )
+        ax.plot(
+            v,
+            np.where(~stable, st, np.nan),
+            ":",
+            color="C3",
+            lw=1.5,
+            label="period-1 (unstable)",
+        )
+        ax.legend(loc="best", fontsize=8)
+    ax.set_xlabel(diagram.parameter)
+    ax.set_ylabel(
+        {
+            "step_time": "step time (s)",
+            "q1": "stance angle q1 (rad)",
+            "speed": "step speed (m/s)",
+        }[what]
+    )
+    return ax
+
+
+def multipliers(values, *, ax=None, label=None):
+    """Floquet multipliers (complex array, or a `Gait`) in the complex plane with the
+    unit circle. Returns the Axes."""
+    ax = _axes(ax)
+    values = np.asarray(getattr(values, "multipliers", values)).ravel()
+    t = np.linspace(0, 2 * np.pi, 200)
+    ax.plot(np.cos(t), np.sin(t), "-", color="0.6", lw=1)
+    ax.plot(values.real, values.imag, "x", ms=8, mew=2, label=label)
+    ax.axhline(0, color="0.85", lw=0.8)
+    ax.axvline(0, color="0.85", lw=0.8)
+    ax.set_aspect("equal")
+    ax.set_xlabel("Re λ")
+    ax.set_ylabel("Im λ")
+    return ax
+
+
+def sensitivity(sens, *, ax=None, elasticity=True, top=None):
+    """Bar chart of a `jaxwalk.Sensitivity`: elasticities (or raw derivatives),
+    largest first. Returns the Axes."""
+    ax = _axes(ax)
+    rows = sens.table()[:top] if top else sens.table()
+    names = [r[0] for r in rows]
+    vals = [r[2] if elasticity else r[1] for r in rows]
+    colors = ["C2" if v > 0 else "C3" for v in vals]
+    ax.barh(names[::-1], vals[::-1], color=colors[::-1])
+    ax.axvline(0, color="k", lw=0.8)
+    ax.set_xlabel(
+        f"elasticity of {sens.output}" if elasticity else f"d {sens.output} / d field"
+    )
+    return ax
+
+
+def joint_angles(sim, *, ax=None):
+    """Stance, swing-thigh and swing-shank angles (rad) against time (s) of a
+    `jaxwalk.Simulation`. Returns the Axes."""
+    ax = _axes(ax)
+    t = np.asarray(sim.t).reshape(-1)
+    q = np.asarray(sim.q).reshape(-1, 3)
+    for i, name in enumerate(("stance", "swing thigh", "swing shank")):
+        ax.plot(t, q[:, i], label=name, lw=1.2)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("angle from slope normal (rad)")
+    ax.legend(fontsize=8)
+    return ax
+
+
+def phase_portrait(sim, *, ax=None, coordinate=0):
+    """Angle against rate of one coordinate (0 stance, 1 swing thigh, 2 swing shank)
+    of a `jaxwalk.Simulation`: a closed curve on a limit cycle. Returns the Axes."""
+    ax = _axes(ax)
+    q = np.asarray(sim.q)[..., coordinate].reshape(-1)
+    qd = np.asarray(sim.qd)[..., coordinate].reshape(-1)
+    ax.plot(q, qd, "-", lw=1)
+    ax.set_xlabel(f"q{coordinate + 1} (rad)")
+    ax.set_ylabel(f"q{coordinate + 1} rate (rad/s)")
+    return ax

@@ -1,0 +1,198 @@
+"""Sweeps, walks, continuation and bifurcation diagrams (issue 4)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import jaxwalk as jw
+
+# GB/T sweep: walking points, a foot below ground at knee lock (r = 0.40 m > the
+# 0.344 m shank) and a rejected radius (0.9 m > the 0.78 m leg).
+RADII = [0.30, 0.312728, 0.33, 0.40, 0.9]
+SLOPES = [0.20, 0.21]
+
+
+@pytest.fixture(scope="module")
+def gbt_sweep(gbt):
+    return jw.sweep(gbt, foot_radius=RADII, slope=SLOPES, gradients=("speed",))
+
+
+@pytest.fixture(scope="module")
+def garcia_branch():
+    return jw.continuation(jw.SimplestWalker(0.009), "slope", stop=0.0165, ds_max=0.2)
+
+
+def test_sweep_returns_every_point_with_a_code(gbt_sweep):
+    s = gbt_sweep
+    assert s.shape == (5, 2)
+    codes = np.asarray(s.gait.result._value)
+    ok = s.ok
+    assert ok[:3].all()
+    # Never NaN with success, always NaN with failure.
+    assert np.isfinite(np.asarray(s.gait.speed)[ok]).all()
+    assert np.isnan(np.asarray(s.gait.speed)[~ok]).all()
+    assert (codes[3] == int(jw.RESULTS.foot_below_ground_at_knee_lock._value)).all()
+    assert (codes[4] == int(jw.RESULTS.invalid_parameters._value)).all()
+    msgs = np.asarray(s.messages()).reshape(5, 2)
+    assert all(
+        "foot_radius" in m and "thigh_length + shank_length" in m for m in msgs[4]
+    )
+
+
+def test_sweep_equals_find_gait_point_by_point(gbt, gbt_sweep, gbt_gait):
+    s = gbt_sweep
+    for i, r in enumerate(RADII[:3]):
+        for j, gamma in enumerate(SLOPES):
+            model = dataclasses.replace(gbt, foot_radius=r, slope=gamma)
+            g = jw.find_gait(model, gbt_gait)
+            np.testing.assert_allclose(s.gait.state[i, j], g.state, rtol=0, atol=1e-9)
+            np.testing.assert_allclose(s.gait.speed[i, j], g.speed, rtol=1e-10)
+            np.testing.assert_allclose(
+                s.gait.multipliers[i, j], g.multipliers, rtol=0, atol=1e-7
+            )
+
+
+def test_sweep_gradients_equal_sensitivity(gbt, gbt_sweep, gbt_gait):
+    s = gbt_sweep
+    model = dataclasses.replace(gbt, foot_radius=0.33, slope=0.21)
+    sens = jw.sensitivity(model, guess=gbt_gait)
+    for name in ("foot_radius", "slope", "thigh_length", "shank_mass"):
+        np.testing.assert_allclose(
+            getattr(s.gradients["speed"], name)[2, 1],
+            getattr(sens.gradient, name),
+            rtol=1e-7,
+        )
+    assert np.isnan(s.gradients["speed"].foot_radius[3:]).all()
+
+
+def test_sweep_table_and_csv(gbt_sweep, tmp_path):
+    df = gbt_sweep.to_dataframe()
+    assert len(df) == 10
+    assert {"foot_radius [m]", "slope [rad]", "speed [m/s]", "stable", "result"} <= set(
+        df.columns
+    )
+    assert "d_speed/d_foot_radius" in df.columns
+    assert "elasticity_speed_foot_radius" in df.columns
+    np.testing.assert_allclose(df["foot_radius [m]"].to_numpy()[::2], RADII)
+    path = tmp_path / "sweep.csv"
+    gbt_sweep.to_csv(path)
+    assert path.read_text().startswith("foot_radius [m],slope [rad]")
+    with pytest.raises(FileExistsError, match="force"):
+        gbt_sweep.to_csv(path)
+    gbt_sweep.to_csv(path, force=True)
+
+
+def test_sweep_bad_input(gbt):
+    with pytest.raises(ValueError, match="no field 'foot_size'.*derived axes"):
+        jw.sweep(gbt, foot_size=[0.3])
+    with pytest.raises(ValueError, match="at least one axis"):
+        jw.sweep(gbt)
+    with pytest.raises(TypeError, match="jaxwalk.axes"):
+        jw.sweep(gbt, [0.3, 0.31])
+    with pytest.raises(ValueError, match="devices"):
+        jw.sweep(gbt, slope=[0.2], devices=64)
+    with pytest.raises(ValueError, match="unknown gradient output"):
+        jw.sweep(gbt, slope=[0.2], gradients=("sped",))
+
+
+# ------------------------------------------------------------------ derived axes
+def test_derived_axes_keep_the_body_consistent(gbt):
+    leg = float(gbt.thigh_length + gbt.shank_length)
+    a = jw.axes.shank_length([0.45]).apply(gbt, 0.45)
+    assert float(a.thigh_length) == float(gbt.thigh_length)
+    np.testing.assert_allclose(
+        a.shank_com / a.shank_length, gbt.shank_com / gbt.shank_length
+    )
+    np.testing.assert_allclose(
+        a.shank_inertia, gbt.shank_inertia * (0.45 / gbt.shank_length) ** 2
+    )
+    b = jw.axes.shank_length([0.45], keep="leg").apply(gbt, 0.45)
+    np.testing.assert_allclose(b.thigh_length + b.shank_length, leg)
+    c = jw.axes.shank_ratio([0.5]).apply(gbt, 0.5)
+    np.testing.assert_allclose(c.shank_length, 0.5 * leg)
+    np.testing.assert_allclose(c.thigh_length, 0.5 * leg)
+    d = jw.axes.leg_length([0.9]).apply(gbt, 0.9)
+    s = 0.9 / leg
+    np.testing.assert_allclose(d.thigh_length + d.shank_length, 0.9)
+    np.testing.assert_allclose(d.thigh_inertia, gbt.thigh_inertia * s**2)
+    np.testing.assert_allclose(d.thigh_mass, gbt.thigh_mass)
+    assert float(d.foot_radius) == float(gbt.foot_radius)
+    e = jw.axes.leg_length([0.9], scale_foot=True).apply(gbt, 0.9)
+    np.testing.assert_allclose(e.foot_radius, gbt.foot_radius * s)
+    with pytest.raises(ValueError, match="KneedWalker"):
+        jw.axes.shank_ratio([0.5]).apply(jw.CompassWalker(), 0.5)
+
+
+def test_foot_radius_fraction_applies_after_leg_scaling(gbt):
+    from jaxwalk._sweep import _build
+
+    axes = (jw.axes.foot_radius_fraction([0.4]), jw.axes.leg_length([0.9]))
+    (m,), errors = _build(gbt, axes, (1, 1))
+    assert errors == [""]
+    np.testing.assert_allclose(m.foot_radius, 0.36)
+
+
+# ------------------------------------------------------------------ walks
+def test_walk_classifies_period_1_and_period_2(garcia_gait, garcia_branch):
+    w = jw.walk(jw.SimplestWalker(0.009), garcia_gait, steps=200)
+    assert w.kind() == "period-1"
+    np.testing.assert_allclose(w.mean_speed, garcia_gait.speed, rtol=1e-9)
+    pd = garcia_branch.special[0]
+    m2, g2 = jw.switch_branch(garcia_branch, pd)
+    w2 = jw.walk(m2, g2, steps=200)
+    assert w2.kind() == "period-2"
+    np.testing.assert_allclose(w2.mean_speed, g2.speed, rtol=1e-9)
+
+
+def test_garcia_bifurcation_landmarks():
+    """Garcia et al. (1998): stable period-1 for small slopes, period doubling near
+    0.015, a cascade to chaos near 0.0184-0.0189, falls above about 0.019."""
+    values = [0.010, 0.0125, 0.0149, 0.0153, 0.0165, 0.0177, 0.0186, 0.0188, 0.0193]
+    b = jw.bifurcation(
+        jw.SimplestWalker(0.009), "slope", values, steps=600, transient=400
+    )
+    kinds = b.kinds()
+    assert kinds[:3] == ["period-1"] * 3
+    assert kinds[3] == "period-2"  # just past the doubling at 0.01509
+    assert kinds[4] == "period-2"
+    assert kinds[5] == "period-4"
+    assert kinds[6].startswith("aperiodic") and kinds[7].startswith("aperiodic")
+    assert kinds[8].startswith("fell")
+    stable = np.asarray(b.branch.gait.stable)
+    assert stable[:3].all() and not stable[3:].any()
+    x, y = b.visited("step_time")
+    assert len(np.unique(np.round(y[x == 0.0186], 9))) > 50  # many distinct steps
+    assert "period-1 gait: stable" in str(b)
+
+
+# ------------------------------------------------------------------ continuation
+def test_continuation_period_doubling_matches_brute_force(garcia_branch):
+    pds = garcia_branch.period_doublings()
+    assert len(pds) == 1
+    # Brute force: a 1e-4 scan of the smallest real multiplier through -1.
+    grid = np.round(np.arange(0.0146, 0.01561, 1e-4), 6)
+    scan = jw.sweep(jw.SimplestWalker(0.0146), slope=grid)
+    assert scan.ok.all()
+    lam = np.min(np.real(np.asarray(scan.gait.multipliers)), axis=1)
+    k = np.flatnonzero((lam[:-1] + 1) * (lam[1:] + 1) < 0)
+    assert len(k) == 1
+    assert grid[k[0]] <= pds[0] <= grid[k[0] + 1]
+    pd = garcia_branch.special[0]
+    np.testing.assert_allclose(np.min(np.real(pd.multipliers)), -1.0, atol=1e-6)
+
+
+def test_period_2_branch_doubles_again(garcia_branch):
+    m2, g2 = jw.switch_branch(garcia_branch, garcia_branch.special[0])
+    b2 = jw.continuation(m2, "slope", stop=0.0180, guess=g2, period=2, ds=0.02)
+    (pd4,) = b2.period_doublings()
+    # The walk above sees period 2 at 0.0165 and period 4 at 0.0177.
+    assert 0.0165 < pd4 < 0.0177
+    assert b2.stable[0] and not b2.stable[-1]
+
+
+def test_continuation_bad_input(garcia_gait):
+    with pytest.raises(ValueError, match="no field 'slop'"):
+        jw.continuation(jw.SimplestWalker(0.009), "slop", stop=0.01)
+    with pytest.raises(ValueError, match="needs start"):
+        jw.continuation(jw.presets.gb_female(), "leg_length", stop=0.8)
