@@ -33,6 +33,7 @@ from ._continuation import Branch as Branch
 from ._continuation import BranchPoint as BranchPoint
 from ._continuation import continuation as continuation
 from ._continuation import switch_branch as switch_branch
+from ._distributed import sweep_across_processes as sweep_across_processes
 from ._reproduce import reproduce as reproduce
 from ._walk import Walk as Walk
 from ._walk import walk as walk

@@ -46,3 +46,47 @@ def test_no_gait_exits_1_and_suggests_next_steps(capsys):
     assert code == 1
     err = capsys.readouterr().err
     assert "No verified gait" in err and "--guess" in err
+
+
+def test_sweep_command_table_and_csv(capsys, tmp_path):
+    csv = tmp_path / "s.csv"
+    argv = ["sweep", "--axis", "foot_radius=0.30,0.31", "--csv", str(csv)]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "2 of 2 points walk" in out and "speed [m/s]" in out
+    assert csv.read_text().count("\n") == 3
+    assert main(argv) == 2  # the CSV exists
+    assert "exists" in capsys.readouterr().err
+
+
+def test_sweep_command_errors(capsys):
+    assert main(["sweep"]) == 2
+    assert "--axis" in capsys.readouterr().err
+    assert main(["sweep", "--axis", "foot=0.3"]) == 2
+    assert "no field 'foot'" in capsys.readouterr().err
+    assert main(["sweep", "--axis", "slope=a:b:c"]) == 2
+    assert "START:STOP:N" in capsys.readouterr().err
+
+
+def test_walk_and_bifurcation_commands(capsys, tmp_path):
+    assert main(["walk", "--model", "simplest", "--steps", "200", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["attractor"] == "period-1" and data["steps_walked"] == 200
+    png = tmp_path / "b.png"
+    argv = [
+        "bifurcation",
+        "--model",
+        "simplest",
+        "--values",
+        "0.0125,0.0165,0.0193",
+        "--steps",
+        "600",
+        "--transient",
+        "400",
+        "--plot",
+        str(png),
+    ]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "period-2" in out and "fell" in out
+    assert png.read_bytes()[:4] == b"\x89PNG"

@@ -53,3 +53,40 @@ def test_random_gbt_walkers_and_guesses(gbt, gbt_gait, n_examples):
         _check(jw.find_gait(model, guess=guess, throw=False))
 
     check()
+
+
+def test_sensitivity_of_random_verified_gaits_matches_finite_differences(
+    gbt, gbt_gait, request
+):
+    """For random walkers near the GB/T preset, the exact speed gradient equals a
+    central difference of re-solved gaits (relative step 1e-5: truncation ~1e-10,
+    round-off ~1e-11/1e-5 = 1e-6 of the speed; tolerance 1e-5 relative)."""
+    from .helpers import field_derivative
+
+    @seed(20261214)
+    @settings(
+        max_examples=_examples(request, 2),
+        deadline=None,
+        suppress_health_check=list(HealthCheck),
+        derandomize=True,
+    )
+    @given(scale=st.lists(st.floats(0.95, 1.05), min_size=5, max_size=5))
+    def check(scale):
+        model = scaled(gbt, scale)
+        sens = jw.sensitivity(model, guess=gbt_gait, throw=False)
+        if sens.gait.result != jw.RESULTS.successful:
+            assert np.isnan(float(sens.value))
+            return
+        start = sens.gait.state
+
+        def speed(m):
+            return jw.find_gait(m, start).speed
+
+        for name in ("foot_radius", "thigh_mass", "slope"):
+            fd = field_derivative(speed, model, name, 1e-5)
+            exact = float(getattr(sens.gradient, name))
+            assert abs(exact - fd) <= 1e-5 * abs(float(sens.value)) / max(
+                abs(float(getattr(model, name))), 1e-3
+            ) + 1e-6 * abs(exact)
+
+    check()
