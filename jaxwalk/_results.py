@@ -15,8 +15,9 @@ class RESULTS(diffrax.RESULTS):  # pyright: ignore[reportGeneralTypeIssues]
     """
 
     no_knee_strike = (
-        "The walker fell: the knee never locked (no knee strike within the time bound). "
-        "Try a steeper slope, a different guess, or `jaxwalk.walk` first."
+        "No step: the knee never locked (no knee strike within the time bound; the "
+        "walker fell or stood still). Try a steeper slope, a different guess, or "
+        "`jaxwalk.walk` first."
     )
     no_heel_strike = (
         "The walker fell: no heel strike within the time bound. "

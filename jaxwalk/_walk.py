@@ -80,6 +80,8 @@ class Walk(eqx.Module):
 
 
 def _kind(period, walked):
+    if period < 0 and walked == 0:
+        return "no step completed (see result)"
     if period < 0:
         return f"fell after {walked} steps"
     if period == 0:

@@ -68,3 +68,24 @@ def test_diverging_newton_on_a_real_walker_fails_cleanly(gbt):
     model = scaled(gbt, s)
     gait = jw.find_gait(model, guess=[0.68302427, -2.18549975, 1.38481867], throw=False)
     assert gait.result == R.not_converged
+
+
+def test_standing_walker_and_absurd_start_give_their_codes(gbt):
+    """Two real starts through `walk` (batched, so it shares the compiled walk of the
+    reproduce test): a walker at rest upright on level ground never takes a step
+    (`no_knee_strike`); a start with the stance leg past horizontal is refused
+    (`nonphysical_state`)."""
+    import dataclasses
+
+    level = dataclasses.replace(gbt, slope=0.0)
+    w = jw.walk(
+        [level, gbt],
+        np.array([[0.0, 0.0, 0.0], [2.0, -1.0, 1.0]]),
+        steps=40,
+        transient=20,
+    )
+    codes = np.asarray(w.result._value)
+    assert codes[0] == int(jw.RESULTS.no_knee_strike._value)
+    assert codes[1] == int(jw.RESULTS.nonphysical_state._value)
+    assert w.kind() == ["no step completed (see result)"] * 2
+    assert np.isnan(np.asarray(w.mean_speed)).all()

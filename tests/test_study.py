@@ -196,3 +196,28 @@ def test_continuation_bad_input(garcia_gait):
         jw.continuation(jw.SimplestWalker(0.009), "slop", stop=0.01)
     with pytest.raises(ValueError, match="needs start"):
         jw.continuation(jw.presets.gb_female(), "leg_length", stop=0.8)
+
+
+def test_gbt_fold_matches_brute_force(gbt):
+    """The GB/T period-1 branch in slope: a period doubling near 0.1843 (stable
+    below it) and a fold near 0.1230 (the branch turns back to the faster gait).
+    A 1e-4 brute-force scan across the fold finds gaits exactly above it."""
+    b = jw.continuation(gbt, "slope", stop=0.11, ds_max=0.3, max_points=30)
+    (fold,) = b.folds()
+    pd = b.period_doublings()[0]
+    assert 0.1835 < pd < 0.1850 and 0.1225 < fold < 0.1235
+    point = b.special[[p.kind for p in b.special].index("fold")]
+    idx = np.arange(len(b.values))
+    before = idx <= point.index  # the first pass, down to the fold
+    between = (b.values > fold + 1e-3) & (b.values < pd - 1e-3)
+    assert between[before].any() and b.stable[before & between].all()
+    assert not b.stable[before & (b.values > pd + 1e-3)].any()
+    assert not b.stable[~before].any()  # the second gait beyond the fold
+    grid = np.round(np.arange(0.1226, 0.12345, 1e-4), 6)
+    top = dataclasses.replace(gbt, slope=float(grid[-1]))
+    scan = jw.sweep(top, guess=point.state, slope=grid)
+    ok = scan.ok
+    assert ok[-1] and not ok[0]
+    k = np.flatnonzero(ok)[0]
+    assert ok[k:].all()
+    assert grid[k - 1] <= fold <= grid[k]
