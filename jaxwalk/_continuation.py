@@ -139,6 +139,14 @@ def _correct(model, apply, scale, period, tol, max_steps, integrator, y_pred, t)
     return sol.value, ok, sol.stats["num_steps"]
 
 
+def _corrected(model, args, tol, integrator, y_pred, t):
+    """`_correct` from NumPy inputs: `(y as NumPy, converged, Newton steps)`."""
+    y, ok, n = _correct(
+        model, *args, tol, 20, integrator, jnp.asarray(y_pred), jnp.asarray(t)
+    )
+    return np.asarray(y), ok, n
+
+
 def _tangent(jac, previous):
     """Unit null vector of the `(3, 4)` Jacobian, oriented along `previous`."""
     _, _, vt = np.linalg.svd(np.asarray(jac))
@@ -221,16 +229,7 @@ def continuation(
     while len(pts) < max_points:
         y_new, ok, n_iter, ev_new = None, False, 0, None
         while ds >= ds_min:
-            y_try, ok, n_iter = _correct(
-                model,
-                *args,
-                tol,
-                20,
-                integrator,
-                jnp.asarray(y + ds * t),
-                jnp.asarray(t),
-            )
-            y_try = np.asarray(y_try)
+            y_try, ok, n_iter = _corrected(model, args, tol, integrator, y + ds * t, t)
             if bool(ok):
                 ev_new = _evaluate(model, *args, tol, integrator, jnp.asarray(y_try))
                 # Accept a verified gait that stayed near the prediction.
@@ -302,21 +301,10 @@ def _locate(model, args, tol, integrator, kind, key, y, t, ev, y_end, index):
     side = 0
     for _ in range(40):
         s = s_hi - f_hi * (s_hi - s_lo) / (f_hi - f_lo)
-        y_s, ok, _ = _correct(
-            model, *args, tol, 20, integrator, jnp.asarray(y + s * t), jnp.asarray(t)
-        )
+        y_s, ok, _ = _corrected(model, args, tol, integrator, y + s * t, t)
         if not bool(ok):
             s = 0.5 * (s_lo + s_hi)
-            y_s, ok, _ = _correct(
-                model,
-                *args,
-                tol,
-                20,
-                integrator,
-                jnp.asarray(y + s * t),
-                jnp.asarray(t),
-            )
-        y_s = np.asarray(y_s)
+            y_s, ok, _ = _corrected(model, args, tol, integrator, y + s * t, t)
         ev_s = _evaluate(model, *args, tol, integrator, jnp.asarray(y_s))
         f_s = float(ev_s[key])
         best_y, best_ev = y_s, ev_s

@@ -221,3 +221,17 @@ def test_gbt_fold_matches_brute_force(gbt):
     k = np.flatnonzero(ok)[0]
     assert ok[k:].all()
     assert grid[k - 1] <= fold <= grid[k]
+
+
+def test_sweep_stability_gradient_equals_sensitivity():
+    s = jw.sweep(
+        jw.SimplestWalker(0.009),
+        slope=[0.009, 0.010, 0.011],
+        gradients=("speed", "spectral_radius"),
+    )
+    assert s.ok.all()
+    ref = jw.sensitivity(jw.SimplestWalker(0.010), "spectral_radius")
+    np.testing.assert_allclose(
+        s.gradients["spectral_radius"].slope[1], ref.gradient.slope, rtol=1e-7
+    )
+    assert "d_spectral_radius/d_slope" in s.to_dataframe().columns
