@@ -296,18 +296,6 @@ def _cmd_walk(args, model):
         print(json.dumps(data, indent=2))
     else:
         print(w)
-    if args.animate:
-        n = min(args.animate_steps, int(w.steps_walked)) or 1
-        first = max(int(w.steps_walked) - n - 1, 0)
-        x0 = np.asarray(w.sections)[first - 1] if first > 0 else start
-        sim = jw.simulate(model, x0, steps=n)
-        from . import animation
-
-        try:
-            animation.save(sim, args.animate, force=args.force)
-        except (FileExistsError, ValueError) as e:
-            raise UserError(str(e)) from None
-        print(f"wrote {args.animate}")
     return 1 if bool(w.fell) else 0
 
 
@@ -444,10 +432,6 @@ def _parser():
     )
     wk.add_argument("--steps", type=int, default=300)
     wk.add_argument("--transient", type=int, default=None)
-    wk.add_argument(
-        "--animate", metavar="FILE.gif", help="write a stick-figure animation"
-    )
-    wk.add_argument("--animate-steps", type=int, default=4)
     bf = sub.add_parser(
         "bifurcation", parents=[common], help="attractors along a parameter"
     )
