@@ -69,7 +69,9 @@ def test_two_process_sweep_on_loopback(tmp_path):
     b = pd.read_csv(tmp_path / "rank1.csv")
     pd.testing.assert_frame_equal(a, b)
     single = jw.sweep(jw.SimplestWalker(0.009), slope=np.linspace(0.008, 0.012, 5))
+    # Each slab warm-starts from its own anchor, so Newton stops at a different
+    # point inside its 1e-10 tolerance: agreement to ~1e-9, not bit for bit.
     np.testing.assert_allclose(
-        a["speed [m/s]"], np.asarray(single.gait.speed), rtol=1e-10
+        a["speed [m/s]"], np.asarray(single.gait.speed), rtol=1e-8
     )
     assert (a["result_code"] == 0).all()
