@@ -445,10 +445,15 @@ def sweep(
     # Rejected parameter values: a NaN gait with invalid_parameters, never solved.
     bad = np.flatnonzero(~valid)
     if len(bad):
-        stand_in = _solve(model, jnp.asarray(as_guess(model, guess)), *args)
-        stand_in = jtu.tree_map(
-            lambda a: np.repeat(np.asarray(a)[None], len(bad), 0), stand_in
-        )
+        # Any solved row gives the shapes; it is blanked to NaN by `_as_invalid`.
+        if store.chunks:
+            template = take(store.chunks[0], [0])
+        else:
+            template = jtu.tree_map(
+                lambda a: np.asarray(a)[None],
+                _solve(model, jnp.asarray(as_guess(model, guess)), *args),
+            )
+        stand_in = jtu.tree_map(lambda a: np.repeat(a, len(bad), 0), template)
         stand_in = _as_invalid(stand_in)
         store.add(list(bad), stand_in)
     if bar is not None:
