@@ -1,6 +1,7 @@
 """jaxwalk: differentiable passive dynamic walkers in JAX."""
 
 from . import axes as axes
+from . import plot as plot
 from . import presets as presets
 from ._gait import Gait as Gait
 from ._gait import find_gait as find_gait

@@ -279,10 +279,38 @@ def _cmd_walk(args, model):
             if g.result == jw.RESULTS.successful
             else None
         )
+    if args.animate is not None:
+        if not args.animate.lower().endswith((".gif", ".mp4")):
+            raise UserError(
+                f"--animate {args.animate!r}: the film must be .gif or .mp4"
+            )
+        if os.path.exists(args.animate) and not args.force:
+            raise UserError(f"{args.animate!r} exists; pass --force to overwrite it")
+        if args.animate_steps < 1:
+            raise UserError("--animate-steps must be >= 1")
     try:
         w = jw.walk(model, start, steps=args.steps, transient=args.transient)
     except ValueError as e:
         raise UserError(str(e)) from None
+    if args.animate is not None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        sim = jw.simulate(model, start, steps=args.animate_steps, samples=30)
+        if not bool(np.asarray(sim.alive)[0]):
+            print(
+                f"jaxwalk: no film: the walker fell on its first step "
+                f"({jw.RESULTS[sim.result]})",
+                file=sys.stderr,
+            )
+        else:
+            try:
+                jw.plot.animate(sim, model, args.animate, fps=args.fps)
+            except ValueError as e:
+                raise UserError(str(e)) from None
+            n = len(jw.plot.frames(sim, model, fps=args.fps))
+            steps = int(np.sum(np.asarray(sim.alive)))
+            print(f"wrote {args.animate} ({steps} steps, {n} frames)", file=sys.stderr)
     data = {
         "attractor": w.kind(),
         "steps_walked": int(w.steps_walked),
@@ -432,6 +460,11 @@ def _parser():
     )
     wk.add_argument("--steps", type=int, default=300)
     wk.add_argument("--transient", type=int, default=None)
+    wk.add_argument(
+        "--animate", metavar="FILE.gif", help="film the first steps (GIF, or MP4)"
+    )
+    wk.add_argument("--animate-steps", type=int, default=6, help="steps in the film")
+    wk.add_argument("--fps", type=float, default=20.0, help="film frames per second")
     bf = sub.add_parser(
         "bifurcation", parents=[common], help="attractors along a parameter"
     )

@@ -1,11 +1,23 @@
 """Matplotlib figures of gaits, sweeps, sensitivities and bifurcation diagrams.
 
-Every function draws into `ax` (a new figure when `None`) and returns the Axes.
+The chart functions draw into `ax` (a new figure when `None`) and return the Axes;
+`snapshots` returns a Figure and `animate` a matplotlib animation (GIF or MP4).
 """
 
 import numpy as np
 
+from ._animation import Frames as Frames
+from ._animation import animate as animate
+from ._animation import frames as frames
+from ._animation import snapshots as snapshots
+from ._animation import stick_figure as stick_figure
+
 __all__ = [
+    "Frames",
+    "animate",
+    "frames",
+    "snapshots",
+    "stick_figure",
     "speed_curve",
     "bifurcation",
     "multipliers",

@@ -41,3 +41,10 @@ def compass_gait():
 @pytest.fixture(scope="session")
 def hsu_chen_gait():
     return jw.find_gait(jw.KneedWalker())
+
+
+@pytest.fixture(scope="session")
+def gbt_film(gbt, gbt_gait):
+    """Six steps of the GB/T gait, 30 samples a phase (the CLI's `walk --animate`
+    uses the same compiled simulation)."""
+    return jw.simulate(gbt, gbt_gait, steps=6, samples=30)
