@@ -2,6 +2,7 @@
 by sweeps, continuation scans and walks, optionally sharded across devices."""
 
 import functools
+import os
 
 import equinox as eqx
 import jax
@@ -10,7 +11,7 @@ import jax.tree_util as jtu
 import numpy as np
 from jax.sharding import AxisType, NamedSharding, PartitionSpec
 
-__all__ = ["stack_models", "take", "run_chunked", "device_mesh"]
+__all__ = ["stack_models", "take", "run_chunked", "device_mesh", "progress_bar"]
 
 
 def stack_models(models):
@@ -67,3 +68,17 @@ def run_chunked(fn, inputs, n, *, batch_size, n_devices=1, progress=None):
         if progress is not None:
             progress.update(len(idx))
     return jtu.tree_map(lambda *xs: np.concatenate(xs), *outs)
+
+
+def progress_bar(progress, n, *, desc, unit):
+    """A tqdm bar of `n` items, or `None`. `progress`: `True` always, `None` only on
+    a terminal (and not if the environment sets `JAXWALK_NO_PROGRESS`), `False`
+    never."""
+    if progress is False:
+        return None
+    from tqdm.auto import tqdm
+
+    disable = None if progress is None else False
+    if os.environ.get("JAXWALK_NO_PROGRESS"):
+        disable = True
+    return tqdm(total=n, unit=unit, desc=desc, disable=disable, leave=False)

@@ -72,6 +72,7 @@ def bifurcation(
     max_period: int = 8,
     batch_size: int = 16,
     integrator: Integrator = Integrator(),
+    progress: bool | None = False,
 ) -> Bifurcation:
     """A bifurcation diagram of `model` in `parameter` over `values`.
 
@@ -80,6 +81,7 @@ def bifurcation(
     `perturbation` (an unstable gait would otherwise be followed for a while by
     round-off alone); where no period-1 gait exists, from the nearest value's gait.
     The walk's kept steps (after `transient`, default `steps // 2`) are the attractor.
+    `progress`: progress bars (`None`: only on a terminal).
 
     **Returns:** a `Bifurcation` (`kinds()`, `visited()`; `jaxwalk.plot` draws it).
     """
@@ -88,6 +90,7 @@ def bifurcation(
         guess=guess,
         batch_size=batch_size,
         integrator=integrator,
+        progress=progress,
         **{parameter: values},
     )
     axis = branch.axes[0]
@@ -114,6 +117,7 @@ def bifurcation(
         max_period=max_period,
         batch_size=batch_size,
         integrator=integrator,
+        progress=progress,
     )
     bad = np.array([bool(e) for e in branch.errors])
     if bad.any():

@@ -289,7 +289,9 @@ def _cmd_walk(args, model):
         if args.animate_steps < 1:
             raise UserError("--animate-steps must be >= 1")
     try:
-        w = jw.walk(model, start, steps=args.steps, transient=args.transient)
+        w = jw.walk(
+            model, start, steps=args.steps, transient=args.transient, progress=None
+        )
     except ValueError as e:
         raise UserError(str(e)) from None
     if args.animate is not None:
@@ -339,6 +341,7 @@ def _cmd_bifurcation(args, model):
             steps=args.steps,
             transient=args.transient,
             guess=_parse_guess(args.guess),
+            progress=None,
         )
     except ValueError as e:
         raise UserError(str(e)) from None

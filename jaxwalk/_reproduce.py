@@ -139,6 +139,7 @@ def _study(base, key, reading, points, steps, transient, batch_size, progress):
         steps=steps,
         transient=transient,
         batch_size=batch_size,
+        progress=progress,
     )
     shape = sw.shape
     invalid = np.array([bool(e) for e in sw.errors]).reshape(shape)

@@ -11,7 +11,7 @@ import jax.tree_util as jtu
 import numpy as np
 
 from ._axes import Axis, as_axis
-from ._batch import run_chunked, stack_models, take
+from ._batch import progress_bar, run_chunked, stack_models, take
 from ._config import float64
 from ._gait import Gait, _solve, as_guess, canonical_model
 from ._hybrid import Integrator
@@ -389,7 +389,7 @@ def sweep(
     models, errors = _build(model, all_axes, shape)
     stacked = stack_models(models)
     valid = np.array([e == "" for e in errors])
-    bar = _bar(progress, n)
+    bar = progress_bar(progress, n, desc="sweep", unit="gait")
 
     store = _Store(n)
     # The base walker's own gait seeds the grid point nearest to it.
@@ -495,17 +495,6 @@ def _outputs(gradients):
                 f"unknown gradient output {o!r}; choose from {', '.join(OUTPUTS)}"
             )
     return outs
-
-
-def _bar(progress, n):
-    if progress is False:
-        return None
-    from tqdm.auto import tqdm
-
-    disable = None if progress is None else False
-    if os.environ.get("JAXWALK_NO_PROGRESS"):
-        disable = True
-    return tqdm(total=n, unit="gait", desc="sweep", disable=disable, leave=False)
 
 
 def _start(i, store, shape, dist, models, values):

@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import jax.tree_util as jtu
 import numpy as np
 
-from ._batch import run_chunked, stack_models
+from ._batch import progress_bar, run_chunked, stack_models
 from ._config import float64
 from ._gait import as_guess, canonical_model
 from ._hybrid import Integrator, step
@@ -89,9 +89,20 @@ def _kind(period, walked):
     return f"period-{period}"
 
 
-def _walk_one(model, x0, steps, transient, max_period, tol, integrator):
+# The bar a single walk reports to, step by step, from inside the compiled scan.
+_BAR = [None]
+
+
+def _tick():
+    if _BAR[0] is not None:
+        _BAR[0].update(1)
+
+
+def _walk_one(model, x0, steps, transient, max_period, tol, integrator, tick=False):
     def body(carry, _):
         x, alive = carry
+        if tick:
+            jax.debug.callback(_tick)
         record, _ = step(model, x, integrator)
         ok = alive & (record.result == RESULTS.successful)
         out = (record, ok)
@@ -137,8 +148,8 @@ def _walk_one(model, x0, steps, transient, max_period, tol, integrator):
 
 
 @eqx.filter_jit
-def _walk_single(model, x0, steps, transient, max_period, tol, integrator):
-    return _walk_one(model, x0, steps, transient, max_period, tol, integrator)
+def _walk_single(model, x0, steps, transient, max_period, tol, integrator, tick):
+    return _walk_one(model, x0, steps, transient, max_period, tol, integrator, tick)
 
 
 @eqx.filter_jit
@@ -179,6 +190,7 @@ def walk(
     tol: float = 1e-7,
     batch_size: int = 16,
     integrator: Integrator = Integrator(),
+    progress: bool | None = False,
 ) -> Walk:
     """Release the walker and let it walk `steps` steps; classify where it goes.
 
@@ -195,7 +207,8 @@ def walk(
       (default `steps // 2`).
     - `max_period`: longest period looked for; `tol`: relative tolerance on section
       states for "repeats" (1e-7 ≫ the 1e-10 integration error, ≪ any real motion).
-    - `batch_size`: walks per compiled batch.
+    - `batch_size`: walks per compiled batch; `progress`: a progress bar, by step
+      for one walker, by walker for a batch (`None`: only on a terminal).
 
     **Returns:** a `Walk` (batched if the inputs were).
     """
@@ -225,7 +238,17 @@ def walk(
     args = (int(steps), int(transient), int(max_period), float(tol), integrator)
     if n is None:
         x0 = as_guess(stacked, state)
-        out = _walk_single(stacked, x0, *args)
+        bar = progress_bar(progress, steps, desc="walk", unit="step")
+        # Only a visible bar compiles the walk with a per-step host callback.
+        tick = bar is not None and not bar.disable
+        _BAR[0] = bar
+        try:
+            out = _walk_single(stacked, x0, *args, tick)
+            jax.block_until_ready(out)
+        finally:
+            _BAR[0] = None
+            if bar is not None:
+                bar.close()
         return Walk(**out, transient=int(transient), tol=float(tol))
     if (
         n is not None
@@ -234,9 +257,18 @@ def walk(
     ):
         stacked = jtu.tree_map(lambda a: np.repeat(np.asarray(a)[None], n, 0), stacked)
     x0s = _states(stacked, state, n)
-    out = run_chunked(
-        lambda m, x: _walk_batch(m, x, *args), (stacked, x0s), n, batch_size=batch_size
-    )
+    bar = progress_bar(progress, n, desc="walk", unit="walker")
+    try:
+        out = run_chunked(
+            lambda m, x: _walk_batch(m, x, *args),
+            (stacked, x0s),
+            n,
+            batch_size=batch_size,
+            progress=bar,
+        )
+    finally:
+        if bar is not None:
+            bar.close()
     return Walk(**out, transient=int(transient), tol=float(tol))
 
 

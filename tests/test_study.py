@@ -235,3 +235,12 @@ def test_sweep_stability_gradient_equals_sensitivity():
         s.gradients["spectral_radius"].slope[1], ref.gradient.slope, rtol=1e-7
     )
     assert "d_spectral_radius/d_slope" in s.to_dataframe().columns
+
+
+def test_walk_progress_bar_reports_steps(capsys, garcia_gait):
+    quiet = jw.walk(jw.SimplestWalker(0.009), garcia_gait, steps=200)
+    loud = jw.walk(jw.SimplestWalker(0.009), garcia_gait, steps=200, progress=True)
+    err = capsys.readouterr().err
+    assert "/200" in err and "step" in err
+    assert loud.kind() == quiet.kind() == "period-1"
+    np.testing.assert_array_equal(loud.sections, quiet.sections)
