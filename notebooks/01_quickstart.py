@@ -17,7 +17,6 @@ jax.config.update("jax_enable_x64", True)
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 
 import jaxwalk as jw
@@ -32,35 +31,33 @@ print(gait)
 # it. Twenty steps from a small perturbation:
 
 # %%
-walk = jw.simulate(walker, gait.state + 1e-3, steps=20, samples=30)
+walk = jw.simulate(walker, gait.state + 1e-3, steps=6, samples=30)
 speeds = np.asarray(walk.speed)
-print("step speeds (m/s):", np.round(speeds, 3))
-print(f"mean over the walk: {speeds.mean():.3f} m/s")
+print("step speeds (m/s):", np.round(speeds, 4))
+print(
+    f"gait speed {float(gait.speed):.4f} m/s; mean over the walk {speeds.mean():.4f} m/s"
+)
+
+# %% [markdown]
+# The multipliers on the unit circle: one outside, on the negative real axis.
+
+# %%
+ax = jw.plot.multipliers(gait)
+ax.figure.savefig("quickstart_multipliers.png", dpi=80)
 
 # %% [markdown]
 # Exact speed gradients (implicit differentiation through the fixed point), ranked
-# by elasticity:
+# by elasticity (% change of speed per % change of the field):
 
 # %%
 sens = jw.sensitivity(walker, "speed", guess=gait)
 print(sens)
 
 # %% [markdown]
-# A stick figure of the walk (world frame: slope descending to the right).
+# The walk as the paper's Fig. 3 draws it, a strip of poses down the slope (legs
+# coloured by leg, round feet as arcs), and as a film.
 
 # %%
-fig, ax = plt.subplots(figsize=(9, 3))
-pts = {k: np.asarray(v) for k, v in walk.points.items()}
-for i in range(0, 6):
-    for phase in range(walker.n_phases):
-        for j in (0, 15):
-            hip = pts["hip"][i, phase, j]
-            for side in ("stance", "swing"):
-                knee = pts[f"{side}_knee"][i, phase, j]
-                foot = pts[f"{side}_center"][i, phase, j]
-                ax.plot(*np.stack([hip, knee, foot]).T, "-", lw=1, alpha=0.6)
-x = np.array([pts["hip"][0, 0, 0, 0] - 1, pts["hip"][5, -1, -1, 0] + 1])
-ax.plot(x, -np.tan(float(walker.slope)) * x, "k-", lw=0.8)
-ax.set_aspect("equal")
-ax.set_title("GB/T female walker, 6 steps")
-fig.savefig("quickstart_walk.png", dpi=80)
+fig = jw.plot.snapshots(walk, walker, count=10, path="quickstart_walk.png")
+anim = jw.plot.animate(walk, walker, "quickstart_walk.gif", fps=15)
+print("film frames:", len(jw.plot.frames(walk, walker, fps=15)))
