@@ -1,5 +1,5 @@
-import sys
+"""`python -m jaxwalk`: the console script."""
 
-from ._cli import main
+from ._cli import console
 
-sys.exit(main())
+console()

@@ -2,7 +2,6 @@
 
 import itertools
 import math
-import os
 
 import equinox as eqx
 import jax

@@ -90,3 +90,25 @@ def test_walk_and_bifurcation_commands(capsys, tmp_path):
     out = capsys.readouterr().out
     assert "period-2" in out and "fell" in out
     assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_console_script_reuses_compiled_programs(tmp_path):
+    """`python -m jaxwalk` (the console script) writes JAX's persistent cache; a
+    second run reads it and prints the same gait."""
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, XDG_CACHE_HOME=str(tmp_path))
+    env.pop("JAX_COMPILATION_CACHE_DIR", None)
+    env.pop("EQX_ON_ERROR", None)
+    argv = [sys.executable, "-m", "jaxwalk", "gait", "--model", "simplest", "--json"]
+    runs = [
+        subprocess.run(argv, env=env, capture_output=True, text=True, timeout=300)
+        for _ in range(2)
+    ]
+    assert [r.returncode for r in runs] == [0, 0], runs[0].stderr
+    assert runs[0].stdout == runs[1].stdout
+    assert json.loads(runs[0].stdout)["result"] == "verified"
+    cache = tmp_path / "jaxwalk" / "xla"
+    assert any("_solve" in p.name for p in cache.iterdir())

@@ -1,0 +1,278 @@
+"""jaxwalk against the SciPy way, side by side, on the GB/T kneed walker.
+
+Run: `python benchmarks/run.py [--quick] [--repeats N] [--json FILE]`.
+
+Every row times the same task both ways in this one process: jaxwalk's first call
+(trace + compile + run) and its warm median, and the SciPy baseline
+(`benchmarks/scipy_baseline.py`: hand-written right-hand side, `solve_ivp` with
+events at rtol = atol = 1e-10, `scipy.optimize.root`, finite differences). Rows
+whose SciPy side would take minutes (long walks, big sweeps) time a sample and
+extrapolate linearly (marked "×"). Before timing, the two gaits are checked to agree
+to 1e-8. `--quick` shrinks every size (a smoke test of the harness: 40-step walk,
+16-point sweeps, one repeat). Compare numbers only within one run.
+"""
+
+import argparse
+import importlib.util
+import json
+import os
+import platform
+import resource
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import numpy as np  # noqa: E402
+
+import jaxwalk as jw  # noqa: E402
+from jaxwalk._stride import stride_power  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+
+
+def load_baseline():
+    """The SciPy baseline module (benchmarks/ is not a package)."""
+    spec = importlib.util.spec_from_file_location(
+        "scipy_baseline", HERE / "scipy_baseline.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault("scipy_baseline", module)
+    spec.loader.exec_module(module)
+    return module
+
+
+def machine():
+    """One line: CPU model, cores, jax version and device."""
+    model = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return (
+        f"{model}, {os.cpu_count()} cores, Python {platform.python_version()}, "
+        f"jax {jax.__version__} on {jax.devices()[0].platform}"
+    )
+
+
+def peak_rss_mb():
+    """Peak resident memory of this process so far, MiB (Linux reports KiB)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def timed(fn, repeats):
+    """`(first call s, median warm s)`; `fn` must block until its result is ready."""
+    t0 = time.perf_counter()
+    fn()
+    first = time.perf_counter() - t0
+    warm = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        warm.append(time.perf_counter() - t0)
+    return first, statistics.median(warm)
+
+
+def median_time(fn, repeats):
+    out = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t0)
+    return statistics.median(out)
+
+
+def block(tree):
+    return jax.block_until_ready(tree)
+
+
+def run(quick=False, repeats=None, out=print):
+    """Run every row; return the list of row dicts (times in seconds)."""
+    sb = load_baseline()
+    repeats = repeats or (1 if quick else 5)
+    walk_steps = 40 if quick else 500
+    grid = (4, 4) if quick else (40, 25)
+    sample = 2 if quick else 8
+    model = jw.presets.gb_female()
+    params = sb.params_from_model(model)
+    rows = []
+
+    def row(task, jw_first, jw_warm, sp, sp_what, extrapolated=False, note=""):
+        r = dict(
+            task=task,
+            jaxwalk_first_s=jw_first,
+            jaxwalk_warm_s=jw_warm,
+            scipy_s=sp,
+            scipy=sp_what,
+            extrapolated=extrapolated,
+            ratio=sp / jw_warm,
+            peak_rss_mb=peak_rss_mb(),
+            note=note,
+        )
+        rows.append(r)
+        out(
+            f"  {task}: jaxwalk {jw_warm * 1e3:.1f} ms warm ({jw_first:.1f} s first), "
+            f"SciPy {sp * 1e3:.1f} ms{' (extrapolated)' if extrapolated else ''}: "
+            f"{r['ratio']:.1f}x"
+        )
+
+    out(f"machine: {machine()}")
+    out(f"mode: {'quick' if quick else 'full'}, {repeats} warm repeats")
+
+    # The same gait both ways, first: every timing below is of a correct answer.
+    t0 = time.perf_counter()
+    gait = block(jw.find_gait(model))
+    first_gait = time.perf_counter() - t0
+    ref = sb.find_gait(params, method="DOP853")
+    diff = float(np.max(np.abs(np.asarray(gait.state) - ref.state)))
+    dv = abs(float(gait.speed) - ref.speed)
+    out(f"gait agreement: |state| {diff:.1e}, |speed| {dv:.1e} m/s (need < 1e-8)")
+    if not (diff < 1e-8 and dv < 1e-8):
+        raise SystemExit("jaxwalk and the SciPy baseline disagree; not timing")
+    x = np.asarray(gait.state)
+
+    # 1. One stride map.
+    integ = jw.Integrator()
+    xj = jax.numpy.asarray(x)
+    first, warm = timed(lambda: block(stride_power(model, xj, 1, integ)), repeats * 20)
+    for method in ("DOP853", "RK45"):
+        sp = median_time(lambda m=method: sb.stride(params, x, m), repeats * 5)
+        nfev = sb.stride(params, x, method).nfev
+        row(
+            "stride map",
+            first,
+            warm,
+            sp,
+            f"solve_ivp {method} ({nfev} RHS calls)",
+        )
+
+    # 2. find_gait from the default guess (Newton, multipliers, physical checks).
+    _, warm = timed(lambda: block(jw.find_gait(model).speed), repeats)
+    for method in ("DOP853", "RK45"):
+        sp = median_time(lambda m=method: sb.find_gait(params, method=m), repeats)
+        row("find_gait", first_gait, warm, sp, f"root(hybr), {method}")
+
+    # 3. find_gait + the speed gradient over all 12 fields.
+    t0 = time.perf_counter()
+    block(jw.sensitivity(model, guess=jw.find_gait(model)).value)
+    first = first_gait + time.perf_counter() - t0
+
+    def jw_both():
+        g = jw.find_gait(model)
+        return block(jw.sensitivity(model, guess=g).value)
+
+    _, warm = timed(jw_both, repeats)
+    sp = median_time(
+        lambda: sb.speed_gradient_resolve(params, guess=sb.find_gait(params).state),
+        max(1, repeats // 2),
+    )
+    row("find_gait + gradient (12 fields)", first, warm, sp, "FD of re-solved gaits")
+    sp = median_time(
+        lambda: sb.speed_gradient_implicit(params, sb.find_gait(params).state),
+        repeats,
+    )
+    row(
+        "find_gait + gradient (12 fields)",
+        first,
+        warm,
+        sp,
+        "implicit formula, FD partials",
+    )
+
+    # 4. A long walk released next to the gait.
+    start = x * (1 + 1e-4)
+    first, warm = timed(
+        lambda: block(jw.walk(model, start, steps=walk_steps).sections), repeats
+    )
+    n = min(walk_steps, 20)
+
+    def scipy_walk():
+        s = start
+        for _ in range(n):
+            s = sb.stride(params, s).x
+
+    sp = median_time(scipy_walk, max(1, repeats // 2)) * walk_steps / n
+    row(f"walk, {walk_steps} steps", first, warm, sp, "stride loop", n < walk_steps)
+
+    # 5. Sweeps over foot radius × slope, with and without speed gradients.
+    radii = np.linspace(0.30, 0.33, grid[0])
+    slopes = np.linspace(0.17, 0.21, grid[1])
+    points = grid[0] * grid[1]
+    for gradients in (False, True):
+        kw = dict(foot_radius=radii, slope=slopes)
+        if gradients:
+            kw["gradients"] = ("speed",)
+        first, warm = timed(lambda kw=kw: block(jw.sweep(model, **kw).gait.speed), 1)
+        rng = np.random.default_rng(0)
+        picks = [
+            (radii[rng.integers(grid[0])], slopes[rng.integers(grid[1])])
+            for _ in range(sample)
+        ]
+
+        def scipy_point(r, g, gradients=gradients):
+            p = dict(params, foot_radius=float(r), slope=float(g))
+            gt = sb.find_gait(p, guess=x)
+            sb.multipliers(p, gt.state)
+            if gradients:
+                sb.speed_gradient_resolve(p, guess=gt.state)
+
+        t0 = time.perf_counter()
+        for r, g in picks:
+            scipy_point(r, g)
+        sp = (time.perf_counter() - t0) / sample * points
+        row(
+            f"sweep {points} points{' + gradients' if gradients else ''}",
+            first,
+            warm,
+            sp,
+            "per point: root + FD multipliers"
+            + (" + FD re-solve gradient" if gradients else ""),
+            True,
+            note=f"{points / warm:.0f} points/s",
+        )
+    return rows
+
+
+def table(rows):
+    """The rows as a markdown table."""
+    lines = [
+        "| task | jaxwalk first call | jaxwalk warm | SciPy | SciPy method | SciPy / jaxwalk | peak RSS |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        sp = f"{r['scipy_s'] * 1e3:,.1f} ms" + (" ×" if r["extrapolated"] else "")
+        warm = f"{r['jaxwalk_warm_s'] * 1e3:,.1f} ms"
+        if r["note"]:
+            warm += f" ({r['note']})"
+        lines.append(
+            f"| {r['task']} | {r['jaxwalk_first_s']:.1f} s | {warm} | {sp} | "
+            f"{r['scipy']} | {r['ratio']:,.1f}× | {r['peak_rss_mb']:,.0f} MiB |"
+        )
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--quick", action="store_true", help="small sizes, one repeat")
+    p.add_argument("--repeats", type=int, default=None, help="warm repeats per row")
+    p.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
+    args = p.parse_args(argv)
+    t0 = time.perf_counter()
+    rows = run(quick=args.quick, repeats=args.repeats)
+    print()
+    print(table(rows))
+    print(f"\ntotal wall time {time.perf_counter() - t0:.0f} s")
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
