@@ -6,7 +6,9 @@ model type and phase and reused (a stride traces the vector field a dozen times)
 Nothing here is typed in per model: the kinetic energy comes from the body
 velocities (a JVP of `model.pose`), the mass matrix is its Hessian in the velocities,
 the Coriolis/centrifugal and gravity terms follow from the Euler-Lagrange equations,
-and a plastic impact conserves the generalised momenta of the post-impact model.
+and a plastic impact conserves the generalised momenta of the post-impact model. The
+integrator evaluates the same equations in manipulator form (body Jacobians by
+forward mode), which the tests check against the energy route to round-off.
 """
 
 import equinox as eqx
@@ -59,12 +61,45 @@ def energy(model, phase, q, qd):
 
 
 def _lagrange_rows(model, phase, q, qd, weights):
+    # Euler-Lagrange from the energies: M = ∂²T/∂q̇², f = ∂L/∂q - (∂/∂q ∂T/∂q̇) q̇.
     t = lambda q_, qd_: kinetic_energy(model, phase, q_, qd_, weights)  # noqa: E731
     mass = jax.hessian(t, argnums=1)(q, qd)
     momentum = lambda q_: jax.grad(t, argnums=1)(q_, qd)  # noqa: E731
     _, mdot_qd = jax.jvp(momentum, (q,), (qd,))
     lagrangian = lambda q_: t(q_, qd) - potential_energy(model, phase, q_, weights)  # noqa: E731
     force = jax.grad(lagrangian)(q) - mdot_qd
+    return mass, force
+
+
+def _manipulator_rows(model, phase, q, qd, weights):
+    # The same Euler-Lagrange equations in manipulator form, forward mode only:
+    # with body Jacobians J = ∂(r, θ)/∂q (one jacfwd of the pose) and the
+    # velocity-product accelerations J̇q̇ = d²/ds² pose(q + s q̇) (a jvp of a jvp),
+    # T = ½ q̇ᵀ (Jᵀ Mb J) q̇ gives M = Jᵀ Mb J and f = Jᵀ (m g) - Jᵀ Mb J̇q̇ (the
+    # symmetric second derivatives of r cancel between d/dt ∂T/∂q̇ and ∂T/∂q). About
+    # a third of the arithmetic of the Hessian route and no reverse mode inside the
+    # integrator; `_lagrange_rows` is kept as the reference the tests compare with.
+    m, inertia = model.masses()
+    if weights is not None:
+        m, inertia = m * weights, inertia * weights
+
+    def pose(q_):
+        return model.pose(phase, q_)
+
+    jv, jw = jax.jacfwd(pose)(q)  # (nb, 2, n), (nb, n)
+
+    def velocity(q_):
+        return jax.jvp(pose, (q_,), (qd,))[1]
+
+    _, (av, aw) = jax.jvp(velocity, (q,), (qd,))  # (nb, 2), (nb,)
+    mass = jnp.einsum("b,bki,bkj->ij", m, jv, jv) + jnp.einsum(
+        "b,bi,bj->ij", inertia, jw, jw
+    )
+    force = (
+        jnp.einsum("b,bki,k->i", m, jv, _gravity(model))
+        - jnp.einsum("b,bki,bk->i", m, jv, av)
+        - jnp.einsum("b,bi,b->i", inertia, jw, aw)
+    )
     return mass, force
 
 
@@ -77,13 +112,15 @@ def mass_matrix(model, phase, q):
 @eqx.filter_jit
 def _equations(model, phase, q, qd):
     """`(M, f)` with `M q̈ = f` from the Euler-Lagrange equations."""
+    return _rows(_manipulator_rows, model, phase, q, qd)
+
+
+def _rows(rows, model, phase, q, qd):
     w = model.row_weights(phase)
     if w is None:
-        return _lagrange_rows(model, phase, q, qd, None)
+        return rows(model, phase, q, qd, None)
     # Singular-perturbation limit: row i from the Lagrangian of its own bodies.
-    masses, forces = jax.vmap(lambda wi: _lagrange_rows(model, phase, q, qd, wi))(
-        jnp.asarray(w)
-    )
+    masses, forces = jax.vmap(lambda wi: rows(model, phase, q, qd, wi))(jnp.asarray(w))
     idx = jnp.arange(q.shape[0])
     return masses[idx, idx], forces[idx, idx]
 

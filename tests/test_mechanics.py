@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import jaxwalk as jw
-from jaxwalk._mechanics import _equations, kinetic_energy
+from jaxwalk._mechanics import _equations, _lagrange_rows, _rows, kinetic_energy
 
 sin, cos = np.sin, np.cos
 
@@ -117,6 +117,8 @@ def _newton_euler(model, phase, q, qd):
     "model, phase",
     [
         (jw.CompassWalker(), 0),
+        (jw.CompassWalker(foot_radius=0.2), 0),
+        (jw.SimplestWalker(0.009), 0),
         (jw.KneedWalker(), 0),
         (jw.KneedWalker(), 1),
         (jw.presets.gb_female(), 0),
@@ -129,9 +131,12 @@ def test_lagrange_matches_newton_euler(model, phase):
     rng = np.random.default_rng(phase)
     for _ in range(3):
         q, qd = jnp.asarray(rng.normal(size=n) * 0.5), jnp.asarray(rng.normal(size=n))
-        a = jw.accelerations(model, phase, q, qd)
+        a = jw.accelerations(model, phase, q, qd)  # the integrator's route
         b = _newton_euler(model, phase, q, qd)
-        assert np.max(np.abs(np.asarray(a - b))) < 1e-11 * (1 + np.max(np.abs(b)))
+        c = jnp.linalg.solve(*_rows(_lagrange_rows, model, phase, q, qd))  # energies
+        if model.row_weights(phase) is None:  # (b knows no singular perturbation)
+            assert np.max(np.abs(np.asarray(a - b))) < 1e-11 * (1 + np.max(np.abs(b)))
+        assert np.max(np.abs(np.asarray(a - c))) < 1e-11 * (1 + np.max(np.abs(c)))
 
 
 @pytest.mark.parametrize(
