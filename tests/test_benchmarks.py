@@ -1,0 +1,31 @@
+"""The benchmark harness runs end to end (`run.py --quick`, in-process so that it
+shares compiled functions with the tests). No timing assertions: speed targets live
+in benchmarks/README.md."""
+
+import importlib.util
+import math
+from pathlib import Path
+
+BENCH = Path(__file__).resolve().parent.parent / "benchmarks"
+
+
+def _load(name):
+    spec = importlib.util.spec_from_file_location(f"bench_{name}", BENCH / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_quick_benchmark_runs_and_reports_every_row():
+    run = _load("run")
+    lines = []
+    rows = run.run(quick=True, out=lines.append)
+    assert "gait agreement" in lines[2]  # checked to 1e-8 before anything is timed
+    tasks = [r["task"] for r in rows]
+    assert tasks.count("stride map") == 2 and tasks.count("find_gait") == 2
+    assert any(t.startswith("sweep 16 points + gradients") for t in tasks)
+    for r in rows:
+        assert r["jaxwalk_warm_s"] > 0 and math.isfinite(r["ratio"]) and r["ratio"] > 0
+        assert r["peak_rss_mb"] > 100
+    table = run.table(rows)
+    assert table.count("\n") == len(rows) + 1 and "SciPy / jaxwalk" in table
