@@ -181,7 +181,10 @@ def _cmd_sensitivity(args, model):
 def _cmd_simulate(args, model):
     import jaxwalk as jw
 
-    sim = jw.simulate(model, _parse_guess(args.guess), steps=args.steps)
+    try:
+        sim = jw.simulate(model, _parse_guess(args.guess), steps=args.steps)
+    except ValueError as e:
+        raise UserError(str(e)) from None
     table = sim.table()
     if args.json:
         print(

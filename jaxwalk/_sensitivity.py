@@ -148,10 +148,22 @@ def sensitivity(
     if throw:
         gait = _raise_if_failed(gait)
     ok = gait.result == RESULTS.successful
+    outputs = ("spectral_radius",) if output == "spectral_radius" else _FIRST_ORDER
+    if not isinstance(ok, jax.core.Tracer) and not bool(ok):
+        # No gait: nothing to differentiate (and the implicit derivative's linear
+        # solve at a non-fixed point could fail outright). NaN, and `gait.result`.
+        nan_model = jtu.tree_map(lambda p: jnp.full(jnp.shape(p), jnp.nan), model)
+        return Sensitivity(
+            output=output,
+            value=jnp.asarray(jnp.nan),
+            gradient=nan_model,
+            elasticity=nan_model,
+            gait=gait,
+        )
     start = jnp.where(ok, gait.state, x0)
     # All first-order outputs share one compiled derivative; the spectral radius
-    # (a second derivative of the stride map) has its own.
-    outputs = ("spectral_radius",) if output == "spectral_radius" else _FIRST_ORDER
+    # (a second derivative of the stride map) has its own. (Under `vmap`, give it
+    # verified gaits, as `sweep` does: a member without one may stop the batch.)
     grads, values = _derivative(model, start, outputs, *args)
     grad, value = grads[output], values[output]
     nan = lambda a: jnp.where(ok, a, jnp.nan)  # noqa: E731

@@ -112,3 +112,21 @@ def test_console_script_reuses_compiled_programs(tmp_path):
     assert json.loads(runs[0].stdout)["result"] == "verified"
     cache = tmp_path / "jaxwalk" / "xla"
     assert any("_solve" in p.name for p in cache.iterdir())
+
+
+def test_simulate_command_and_more_error_paths(capsys):
+    argv = ["simulate", "--model", "simplest", "--guess", "0.2,-0.2,0.05", "--steps"]
+    assert main(argv + ["3", "--json"]) in (0, 1)
+    table = json.loads(capsys.readouterr().out)
+    assert table["step"] == [1, 2, 3] and len(table["speed_m_per_s"]) == 3
+    assert main(argv + ["0"]) == 2
+    assert "steps must be a positive integer" in capsys.readouterr().err
+    bad_guess = ["--model", "simplest", "--guess", "0.6,-0.1,0.5"]
+    assert main(["sensitivity", *bad_guess]) == 1
+    assert "No verified gait" in capsys.readouterr().err
+    assert main(["bifurcation", "--model", "simplest", "--values", "a:b"]) == 2
+    assert "START:STOP:N" in capsys.readouterr().err
+    assert main(["walk", "--model", "simplest", "--steps", "1"]) == 2
+    assert "steps must be an integer >= 2" in capsys.readouterr().err
+    assert main(["gait", "--set", "foot_radius=2"]) == 2
+    assert "foot_radius" in capsys.readouterr().err

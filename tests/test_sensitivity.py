@@ -100,3 +100,9 @@ def test_vmap_over_16_slopes_matches_a_python_loop():
 def test_sensitivity_rejects_unknown_output(gbt):
     with pytest.raises(ValueError, match="unknown output 'sped'"):
         jw.sensitivity(gbt, "sped")
+
+
+def test_sensitivity_without_a_gait_is_nan_with_the_code():
+    sens = jw.sensitivity(jw.SimplestWalker(0.009), guess=[0.6, -0.1, 0.5], throw=False)
+    assert sens.gait.result != jw.RESULTS.successful
+    assert np.isnan(float(sens.value)) and np.isnan(float(sens.gradient.slope))
