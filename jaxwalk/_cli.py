@@ -519,10 +519,6 @@ def main(argv=None):
         return 2
 
 
-if __name__ == "__main__":
-    sys.exit(main())
-
-
 def _fast_start():
     """Reuse compiled programs across runs of the command.
 
@@ -558,3 +554,7 @@ def console():
     """The `jaxwalk` console script: `main` with the compilation cache on."""
     _fast_start()
     raise SystemExit(main())
+
+
+if __name__ == "__main__":
+    console()
