@@ -2,6 +2,7 @@
 geometry is the simulated one."""
 
 import json
+import shutil
 
 import matplotlib
 
@@ -77,6 +78,16 @@ def test_snapshot_strip_png(tmp_path, gbt, gbt_film):
 def test_film_refuses_a_bad_format(tmp_path, gbt, gbt_film):
     with pytest.raises(ValueError, match=".gif or .mp4"):
         jw.plot.animate(gbt_film, gbt, tmp_path / "walk.avi")
+
+
+def test_mp4_needs_ffmpeg_or_is_written(tmp_path, gbt, gbt_film):
+    path = tmp_path / "walk.mp4"
+    if shutil.which("ffmpeg") is None:
+        with pytest.raises(ValueError, match="needs ffmpeg"):
+            jw.plot.animate(gbt_film, gbt, path, fps=5)
+    else:
+        jw.plot.animate(gbt_film, gbt, path, fps=5)
+        assert path.stat().st_size > 1000
 
 
 def test_chart_functions_draw(gbt, gbt_gait, gbt_film):
