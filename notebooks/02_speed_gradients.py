@@ -36,7 +36,8 @@ ax = jw.plot.sensitivity(sens)
 ax.set_title("elasticity of walking speed, GB/T female walker")
 ax.figure.tight_layout()
 ax.figure.savefig("speed_elasticities.png", dpi=80)
-print(f"gravity elasticity: {float(sens.elasticity.gravity):.10f} (exactly 0.5)")
+e_g = float(sens.elasticity.gravity)
+print(f"gravity elasticity: {e_g:.10f} (theory 0.5; off by {abs(e_g - 0.5):.1e})")
 
 # %% [markdown]
 # ## The check: central differences of re-solved gaits
