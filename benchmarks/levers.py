@@ -11,8 +11,6 @@ Run: `python benchmarks/levers.py [--quick]`. Prints, for the GB/T period-1 gait
 """
 
 import argparse
-import statistics
-import time
 
 import jax
 
@@ -22,6 +20,7 @@ import equinox as eqx  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import jax.tree_util as jtu  # noqa: E402
 import numpy as np  # noqa: E402
+import run  # noqa: E402  (benchmarks/run.py, next to this file)
 
 import jaxwalk as jw  # noqa: E402
 from jaxwalk._hybrid import section_to_state, step  # noqa: E402
@@ -31,13 +30,9 @@ STAGES = {"dopri8": 12, "tsit5": 6}  # RHS evaluations per accepted step (FSAL)
 
 
 def median_time(fn, repeats):
+    """Median of `repeats` timed calls after one untimed (compiling) call, s."""
     fn()
-    out = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        out.append(time.perf_counter() - t0)
-    return statistics.median(out)
+    return run.median_time(fn, repeats)
 
 
 def rhs_cost(model, x, repeats):
