@@ -3,6 +3,7 @@ shares compiled functions with the tests). No timing assertions: speed targets l
 in benchmarks/README.md."""
 
 import importlib.util
+import json
 import math
 from pathlib import Path
 
@@ -16,11 +17,13 @@ def _load(name):
     return module
 
 
-def test_quick_benchmark_runs_and_reports_every_row():
+def test_quick_benchmark_runs_and_reports_every_row(tmp_path, capsys):
+    """`python benchmarks/run.py --quick --json FILE`, through its `main`."""
     run = _load("run")
-    lines = []
-    rows = run.run(quick=True, out=lines.append)
-    assert "gait agreement" in lines[2]  # checked to 1e-8 before anything is timed
+    assert run.main(["--quick", "--json", str(tmp_path / "rows.json")]) == 0
+    out = capsys.readouterr().out
+    assert "gait agreement" in out  # checked to 1e-8 before anything is timed
+    rows = json.loads((tmp_path / "rows.json").read_text())
     tasks = [r["task"] for r in rows]
     assert tasks.count("stride map") == 2 and tasks.count("find_gait") == 2
     assert any(t.startswith("sweep 16 points + gradients") for t in tasks)
@@ -28,4 +31,4 @@ def test_quick_benchmark_runs_and_reports_every_row():
         assert r["jaxwalk_warm_s"] > 0 and math.isfinite(r["ratio"]) and r["ratio"] > 0
         assert r["peak_rss_mb"] > 100
     table = run.table(rows)
-    assert table.count("\n") == len(rows) + 1 and "SciPy / jaxwalk" in table
+    assert table in out and "SciPy / jaxwalk" in table
