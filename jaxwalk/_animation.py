@@ -5,6 +5,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ._simulate import to_world
+
 __all__ = ["Frames", "frames", "stick_figure", "snapshots", "animate"]
 
 # Physical legs alternate between stance and swing each step; colour them by leg.
@@ -36,9 +38,7 @@ class Frames:
 
 def _world_down(q, slope):
     # Slope-frame unit vector from a segment's proximal to distal end, to world.
-    x, y = np.sin(q), -np.cos(q)
-    c, s = np.cos(slope), np.sin(slope)
-    return np.stack([x * c + y * s, -x * s + y * c], axis=-1)
+    return np.asarray(to_world(np.stack([np.sin(q), -np.cos(q)], axis=-1), slope))
 
 
 def frames(sim, model, *, fps=25.0, rate=1.0, count=None):
@@ -56,17 +56,16 @@ def frames(sim, model, *, fps=25.0, rate=1.0, count=None):
             "the simulation has no completed step to draw (the walker fell on the "
             f"first step: {sim.result!r}); simulate from a gait or a nearby state"
         )
-    t = np.asarray(sim.t)[:n].reshape(-1)
+    t_steps = np.asarray(sim.t)[:n]
+    t = t_steps.reshape(-1)
     order = np.argsort(t, kind="stable")
     t = t[order]
+    step = np.repeat(np.arange(n), t_steps[0].size)[order]
     flat = {k: np.asarray(v)[:n].reshape(-1, 2)[order] for k, v in sim.points.items()}
     q = np.asarray(sim.q)[:n].reshape(-1, 3)[order]
     slope = float(model.slope)
     flat["stance_down"] = _world_down(q[:, 0], slope)
     flat["swing_down"] = _world_down(q[:, 2], slope)
-    step = np.repeat(
-        np.arange(n), np.asarray(sim.t).shape[1] * np.asarray(sim.t).shape[2]
-    )[order]
     if count is None:
         if not (fps > 0 and rate > 0):
             raise ValueError(f"fps and rate must be positive, got {fps!r}, {rate!r}")
