@@ -8,7 +8,9 @@ velocities (a JVP of `model.pose`), the mass matrix is its Hessian in the veloci
 the Coriolis/centrifugal and gravity terms follow from the Euler-Lagrange equations,
 and a plastic impact conserves the generalised momenta of the post-impact model. The
 integrator evaluates the same equations in manipulator form (body Jacobians by
-forward mode), which the tests check against the energy route to round-off.
+forward mode), which the tests check against the energy route to round-off. A
+model may hand over a closed form instead (`AbstractWalker.equations_of_motion`),
+which the tests check against the derived one.
 """
 
 import equinox as eqx
@@ -17,11 +19,13 @@ import jax.numpy as jnp
 
 __all__ = [
     "accelerations",
+    "derived_equations",
     "energy",
     "impact",
     "kinetic_energy",
     "mass_matrix",
     "potential_energy",
+    "solve_symmetric",
 ]
 
 
@@ -109,10 +113,69 @@ def mass_matrix(model, phase, q):
     return mass
 
 
+def derived_equations(model, phase, q, qd):
+    """`(M, f)` with `M q̈ = f`, derived by autodiff from the model's kinematics."""
+    return _rows(_manipulator_rows, model, phase, q, qd)
+
+
 @eqx.filter_jit
 def _equations(model, phase, q, qd):
-    """`(M, f)` with `M q̈ = f` from the Euler-Lagrange equations."""
-    return _rows(_manipulator_rows, model, phase, q, qd)
+    """`(M, f)` with `M q̈ = f`: the model's closed form if it has one, else derived."""
+    closed = model.equations_of_motion(phase, q, qd)
+    if closed is not None:
+        return closed
+    return derived_equations(model, phase, q, qd)
+
+
+def _solve(model, phase, mass, force):
+    # Rows from separate Lagrangians (singular-perturbation limits) make `M`
+    # unsymmetric: those go through LU.
+    if model.row_weights(phase) is None:
+        return solve_symmetric(mass, force)
+    return jnp.linalg.solve(mass, force)
+
+
+def solve_symmetric(mass, force):
+    """`M⁻¹ f` for a symmetric positive-definite `M`; explicit cofactors for n ≤ 3.
+
+    A 2 × 2 or 3 × 3 LU through LAPACK costs more than the whole closed-form
+    right-hand side (and batches poorly under `vmap`); the mass matrices here are
+    well conditioned (positive definite, entries of one scale), so Cramer's rule
+    loses nothing measurable (the tests compare it with `jnp.linalg.solve`).
+    """
+    n = mass.shape[-1]
+    if n == 1:
+        return force / mass[0, 0]
+    if n == 2:
+        a, b, d = mass[0, 0], mass[0, 1], mass[1, 1]
+        det = a * d - b * b
+        return (
+            jnp.stack([d * force[0] - b * force[1], a * force[1] - b * force[0]]) / det
+        )
+    if n == 3:
+        a, b, c, d, e, f = (
+            mass[0, 0],
+            mass[0, 1],
+            mass[0, 2],
+            mass[1, 1],
+            mass[1, 2],
+            mass[2, 2],
+        )
+        k11, k12, k13 = d * f - e * e, c * e - b * f, b * e - c * d
+        k22, k23, k33 = a * f - c * c, b * c - a * e, a * d - b * b
+        det = a * k11 + b * k12 + c * k13
+        y1, y2, y3 = force[0], force[1], force[2]
+        return (
+            jnp.stack(
+                [
+                    k11 * y1 + k12 * y2 + k13 * y3,
+                    k12 * y1 + k22 * y2 + k23 * y3,
+                    k13 * y1 + k23 * y2 + k33 * y3,
+                ]
+            )
+            / det
+        )
+    return jnp.linalg.solve(mass, force)
 
 
 def _rows(rows, model, phase, q, qd):
@@ -128,7 +191,7 @@ def _rows(rows, model, phase, q, qd):
 def accelerations(model, phase, q, qd):
     """Generalised accelerations `q̈ = M⁻¹ f`, rad/s²."""
     mass, force = _equations(model, phase, q, qd)
-    return jnp.linalg.solve(mass, force)
+    return _solve(model, phase, mass, force)
 
 
 @eqx.filter_jit
@@ -167,5 +230,5 @@ def impact(model, pre_phase, q, qd):
         grads = jax.vmap(lambda wi: jax.grad(mixed)(zeros, wi))(rows)
         momentum = grads[jnp.arange(nu.shape[0]), jnp.arange(nu.shape[0])]
     mass = mass_matrix(model, post_phase, nu)
-    nud = jnp.linalg.solve(mass, momentum)
+    nud = _solve(model, post_phase, mass, momentum)
     return nu, nud

@@ -133,6 +133,18 @@ class AbstractWalker(eqx.Module):
     def swap_permutation(self) -> tuple[int, ...]:
         """Body order after a leg swap, in terms of the pre-swap order."""
 
+    def equations_of_motion(self, phase: int, q: jax.Array, qd: jax.Array):
+        """`(M, f)` of `M q̈ = f` in closed form, or `None` to derive them.
+
+        Optional. By default (`None`) `jaxwalk` derives the equations by autodiff
+        from `pose` and `masses`. A model may type in a closed form instead, which
+        is cheaper to integrate (the kneed walker's is ~100 operations against
+        ~900 for the derived route); it must equal the derived equations to
+        round-off (`jaxwalk._mechanics.derived_equations`; tested per model).
+        Shapes `(n, n)` and `(n,)` with `n = n_dof_per_phase[phase]`.
+        """
+        return None
+
     def row_weights(self, phase: int):
         """Per-equation body weights `(n_dof, nb)`, or `None` for one Lagrangian.
 

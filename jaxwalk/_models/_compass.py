@@ -6,6 +6,7 @@ import jax.numpy as jnp
 
 from ._abstract import AbstractWalker, as_field, rolling_center, up
 from ._guards import arming_guard, leg_sum
+from ._rolling import RollingConstants, rolling_equations
 from ._validate import check_concrete
 
 __all__ = ["CompassWalker"]
@@ -62,6 +63,17 @@ class CompassWalker(AbstractWalker):
         hip = rolling_center(q1, r) + (L - r) * up(q1)
         pos = jnp.stack([hip, hip - c * up(q1), hip - c * up(q2)])
         return pos, jnp.stack([0.0 * q1, q1, q2])
+
+    def equations_of_motion(self, phase, q, qd):
+        mh, m, c = self.hip_mass, self.leg_mass, self.leg_com
+        r = self.foot_radius
+        D = self.leg_length - r
+        mass = mh + 2.0 * m
+        W = mh * D + m * (D - c) + m * D
+        A0 = mass * r * r + mh * D * D + m * (D - c) ** 2 + m * D * D + self.leg_inertia
+        links = ((m * c, m * c * c + self.leg_inertia),)
+        consts = RollingConstants(r, D, A0, W, mass, links)
+        return rolling_equations(consts, self.gravity, self.slope, q, qd)
 
     def points(self, phase, q):
         q1, q2 = q[0], q[1]

@@ -6,6 +6,7 @@ import jax.numpy as jnp
 
 from ._abstract import AbstractWalker, as_field, rolling_center, up
 from ._guards import heel_strike_guard
+from ._rolling import RollingConstants, rolling_equations
 from ._validate import check_concrete
 
 __all__ = ["KneedWalker"]
@@ -93,6 +94,29 @@ class KneedWalker(AbstractWalker):
             ]
         )
         return pos, jnp.stack([0.0 * q1, q1, q1, q2, q3])
+
+    def equations_of_motion(self, phase, q, qd):
+        mh, mt, ms = self.hip_mass, self.thigh_mass, self.shank_mass
+        lt, ct, cs = self.thigh_length, self.thigh_com, self.shank_com
+        it, is_ = self.thigh_inertia, self.shank_inertia
+        r = self.foot_radius
+        D = self.length() - r
+        # Stance bodies (hip, thigh CoM, shank CoM) at these distances from the foot
+        # centre along the stance leg; the swing bodies ride on the hip.
+        dh, dt, ds = D, D - ct, D - lt - cs
+        swing = mt + ms
+        mass = mh + 2.0 * swing
+        W = mh * dh + mt * dt + ms * ds + swing * D
+        A0 = mass * r * r + mh * dh * dh + mt * dt * dt + ms * ds * ds
+        A0 = A0 + swing * D * D + it + is_
+        b2, b3 = mt * ct + ms * lt, ms * cs
+        if phase == KNEE_FREE:
+            links = ((b2, mt * ct * ct + ms * lt * lt + it), (b3, ms * cs * cs + is_))
+            consts = RollingConstants(r, D, A0, W, mass, links, ms * lt * cs)
+        else:
+            leg = mt * ct * ct + ms * (lt + cs) ** 2 + it + is_
+            consts = RollingConstants(r, D, A0, W, mass, ((b2 + b3, leg),))
+        return rolling_equations(consts, self.gravity, self.slope, q, qd)
 
     def points(self, phase, q):
         q1, _, _, center, hip, knee, swing_center = self._joints(phase, q)
