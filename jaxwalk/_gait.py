@@ -2,19 +2,34 @@
 
 import equinox as eqx
 import jax
+import jax.flatten_util
 import jax.numpy as jnp
 import jax.tree_util as jtu
 import numpy as np
 import optimistix as optx
 
+from ._cache import cached
 from ._config import float64
 from ._hybrid import Integrator, StepRecord, ground_reaction, section_to_state
 from ._models._abstract import AbstractWalker
 from ._models._validate import rules_ok
+from ._newton import DampedNewton
 from ._results import RESULTS
 from ._stride import stride_power
 
-__all__ = ["Gait", "find_gait", "fixed_point", "canonical_model", "as_guess", "prepare"]
+__all__ = [
+    "FIRST_ORDER",
+    "Gait",
+    "as_guess",
+    "canonical_model",
+    "find_gait",
+    "gait_at",
+    "gait_point",
+    "newton",
+    "prepare",
+    "spectral_radius",
+    "stride_outputs",
+]
 
 #: Relative tolerance of the energy balance "impact losses = potential energy
 #: released" over one period. Integration at rtol 1e-11 conserves energy to ~1e-10;
@@ -194,36 +209,182 @@ def _finite_jvp(primals, tangents):
     return _finite(r), jnp.where(ok, t, 0.0)
 
 
-def fixed_point(model, x0, period, tol, max_steps, integrator):
-    """Newton (optimistix) on `P^k(x) - x`; differentiable by the implicit function
-    theorem (`optimistix.ImplicitAdjoint`): returns `(x*, optimistix result)`."""
+#: The gait outputs that are smooth functions of `(x*, model)` through one stride,
+#: in the order of `_values`.
+FIRST_ORDER = ("speed", "slope_speed", "step_time", "step_length", "froude")
+
+
+def stride_outputs(model, records):
+    """Mean outputs of the steps in `records` (stacked `StepRecord`s): a dict of
+    `speed` (horizontal, m/s), `slope_speed` (m/s), `step_time` (s), `step_length`
+    (m, along the slope) and `froude` (`speed² / (g L)`)."""
+    time = jnp.sum(records.step_time, axis=-1)
+    length = jnp.sum(records.step_length, axis=-1)
+    k = records.step_time.shape[-1]
+    slope_speed = length / time
+    speed = slope_speed * jnp.cos(model.slope)
+    return dict(
+        speed=speed,
+        slope_speed=slope_speed,
+        step_time=time / k,
+        step_length=length / k,
+        froude=speed**2 / (model.gravity * model.length()),
+    )
+
+
+def _values(model, records):
+    out = stride_outputs(model, records)
+    return jnp.stack([out[name] for name in FIRST_ORDER])
+
+
+def newton(model, x0, period, tol, max_steps, integrator, root_finder=None):
+    """Solve `P^k(x) = x` from `x0`: `(x, ∂P/∂x, (P^k(x), records), result)`, all at
+    the returned `x`, with `result` an optimistix result.
+
+    `root_finder` is any optimistix root finder; `None` is `DampedNewton(tol, tol)`,
+    whose solution carries the Jacobian and the stride's records at the returned
+    point (one stride evaluation per iteration, none after). Another root finder
+    costs one more evaluation (with the Jacobian) at its solution. Not
+    differentiable itself: `gait_point` gives the fixed point its derivative.
+    """
 
     def residual_fn(x, model_):
         xk, records = stride_power(model_, x, period, integrator)
-        return _finite(xk - x), records
+        return _finite(xk - x), (xk, records)
 
+    solver = DampedNewton(rtol=tol, atol=tol) if root_finder is None else root_finder
     sol = optx.root_find(
         residual_fn,
-        optx.Newton(rtol=tol, atol=tol),
+        solver,
         jax.lax.stop_gradient(x0),
-        args=model,
+        args=jax.lax.stop_gradient(model),
         has_aux=True,
         max_steps=max_steps,
         throw=False,
     )
-    return sol.value, sol.result
+    x = sol.value
+    if isinstance(solver, DampedNewton):
+        jac, aux = sol.stats["jacobian"], sol.aux
+    else:
+        jac, aux = jax.jacfwd(
+            lambda y: _with_aux(stride_power(model, y, period, integrator)),
+            has_aux=True,
+        )(x)
+        jac = jac - jnp.eye(x.shape[0])
+    return x, jac + jnp.eye(x.shape[0]), aux, sol.result
 
 
-@eqx.filter_jit
-def _solve(model, x0, period, tol, max_steps, integrator):
-    x, newton_result = fixed_point(model, x0, period, tol, max_steps, integrator)
-    # One forward-mode pass gives P^k(x), the per-step records and the Jacobian.
-    jac, (xk, records) = jax.jacfwd(
-        lambda y: _with_aux(stride_power(model, y, period, integrator)), has_aux=True
-    )(x)
+def _split(model):
+    params, static = eqx.partition(model, eqx.is_inexact_array)
+    flat, unravel = jax.flatten_util.ravel_pytree(params)
+    return flat, lambda p: eqx.combine(unravel(p), static)
+
+
+def _flat_tangent(model, t_model):
+    params = eqx.filter(model, eqx.is_inexact_array)
+    filled = jtu.tree_map(
+        lambda p, t: jnp.zeros_like(p) if t is None else t,
+        params,
+        t_model,
+        is_leaf=lambda a: a is None,
+    )
+    return jax.flatten_util.ravel_pytree(filled)[0]
+
+
+@eqx.filter_custom_jvp
+def gait_point(model, x0, *, period, tol, max_steps, integrator, root_finder=None):
+    """The fixed point `x*` of `P^k` from `x0`, the first-order outputs there and the
+    evaluation of the stride at `x*`: `(x*, values (5,), (∂P/∂x, P^k(x*), records,
+    optimistix result))`.
+
+    Differentiable in `model` (forward and reverse mode) by the implicit function
+    theorem, from one forward pass at the converged point: the rule takes the
+    Jacobian of `(P^k, outputs)` over `(x, every model field)` (3 + n tangents) and
+    solves `(I - P_x) ẋ = P_p ṗ`, `v̇ = v_x ẋ + v_p ṗ`. The Jacobians are primal
+    values, so the tangent map is a matrix product and a 3 × 3 solve: linear, hence
+    transposable, so `jax.grad` works too. `x0` carries no derivative.
+    """
+    x, jac, (xk, records), result = newton(
+        model, x0, period, tol, max_steps, integrator, root_finder
+    )
+    return x, _values(model, records), (jac, xk, records, result)
+
+
+@gait_point.def_jvp
+def _gait_point_jvp(
+    primals, tangents, *, period, tol, max_steps, integrator, root_finder=None
+):
+    model, x0 = primals
+    t_model, _ = tangents
+    x, _, _, result = newton(model, x0, period, tol, max_steps, integrator, root_finder)
+    flat, rebuild = _split(model)
+    n = x.shape[0]
+
+    def joint(z):
+        m = rebuild(z[n:])
+        xk, records = stride_power(m, z[:n], period, integrator)
+        return (xk, _values(m, records)), (xk, records)
+
+    (jp, jv), (xk, records) = jax.jacfwd(joint, has_aux=True)(
+        jnp.concatenate([x, flat])
+    )
+    px, pp = jp[:, :n], jp[:, n:]
+    aux = (px, xk, records, result)
+    dp = _flat_tangent(model, t_model)
+    dx = jnp.linalg.solve(jnp.eye(n) - px, pp @ dp)
+    dv = jv[:, :n] @ dx + jv[:, n:] @ dp
+    no_tangent = jtu.tree_map(lambda _: None, aux)
+    return (x, _values(model, records), aux), (dx, dv, no_tangent)
+
+
+def _radius_of(jac):
+    return jnp.max(jnp.abs(jnp.linalg.eigvals(jac)))
+
+
+@eqx.filter_custom_jvp
+def spectral_radius(model, x, jac, *, period, integrator):
+    """`max |eig(∂P^k/∂x)|` at `x`, with `jac` the Jacobian already computed there.
+
+    Differentiable in `(model, x)`: the rule takes the gradient of the radius of the
+    autodiff Jacobian (a second derivative of the stride map) over `(x, fields)` in
+    one forward pass; `jac`'s own tangent is not used."""
+    return _radius_of(jac)
+
+
+@spectral_radius.def_jvp
+def _spectral_radius_jvp(primals, tangents, *, period, integrator):
+    model, x, jac = primals
+    t_model, t_x, _ = tangents
+    flat, rebuild = _split(model)
+    n = x.shape[0]
+
+    def radius(z):
+        m = rebuild(z[n:])
+        j = jax.jacfwd(lambda y: stride_power(m, y, period, integrator)[0])(z[:n])
+        return _radius_of(j)
+
+    grad = jax.jacfwd(radius)(jnp.concatenate([x, flat]))
+    dx = jnp.zeros_like(x) if t_x is None else t_x
+    dp = jnp.zeros_like(flat) if t_model is None else _flat_tangent(model, t_model)
+    return _radius_of(jac), grad[:n] @ dx + grad[n:] @ dp
+
+
+def gait_at(model, x0, period, tol, max_steps, integrator, *, radius_tangent=True):
+    """The verified `Gait` from guess `x0` (traceable; see `find_gait`).
+
+    Its `state` and outputs are differentiable in `model` (`gait_point`); its
+    `spectral_radius` too when `radius_tangent` (the rule costs a second-order pass
+    to compile, so callers that never differentiate it turn it off). `multipliers`
+    carry no derivative (differentiate `spectral_radius`)."""
+    x, values, (jac, xk, records, newton_result) = gait_point(
+        model, x0, period=period, tol=tol, max_steps=max_steps, integrator=integrator
+    )
     residual = jnp.max(jnp.abs(xk - x))
-    multipliers = jnp.linalg.eigvals(jac)
-    radius = jnp.max(jnp.abs(multipliers))
+    multipliers = jnp.linalg.eigvals(jax.lax.stop_gradient(jac))
+    if radius_tangent:
+        radius = spectral_radius(model, x, jac, period=period, integrator=integrator)
+    else:
+        radius = _radius_of(jax.lax.stop_gradient(jac))
     result, energy_error = _verify(model, x, records, residual, tol, period)
     # Newton's failure comes first: the physical checks of a point that is not a
     # fixed point say nothing about a gait.
@@ -232,21 +393,17 @@ def _solve(model, x0, period, tol, max_steps, integrator):
         RESULTS.not_converged,
         result,
     )
-    step_time = jnp.mean(records.step_time)
-    step_length = jnp.mean(records.step_length)
-    slope_speed = jnp.sum(records.step_length) / jnp.sum(records.step_time)
-    speed = slope_speed * jnp.cos(model.slope)
-    froude = speed**2 / (model.gravity * model.length())
     good = result == RESULTS.successful
     nan = lambda a: jnp.where(good, a, jnp.nan)  # noqa: E731
+    out = dict(zip(FIRST_ORDER, values, strict=True))
     return Gait(
         state=nan(x),
         period=period,
-        step_time=nan(step_time),
-        step_length=nan(step_length),
-        speed=nan(speed),
-        slope_speed=nan(slope_speed),
-        froude=nan(froude),
+        step_time=nan(out["step_time"]),
+        step_length=nan(out["step_length"]),
+        speed=nan(out["speed"]),
+        slope_speed=nan(out["slope_speed"]),
+        froude=nan(out["froude"]),
         multipliers=jnp.where(good, multipliers, jnp.nan + 0j),
         spectral_radius=nan(radius),
         stable=good & (radius < 1),
@@ -255,6 +412,12 @@ def _solve(model, x0, period, tol, max_steps, integrator):
         steps=records,
         result=result,
     )
+
+
+@cached("gait")
+@eqx.filter_jit
+def _solve(model, x0, period, tol, max_steps, integrator):
+    return gait_at(model, x0, period, tol, max_steps, integrator)
 
 
 @float64

@@ -6,13 +6,15 @@ import jax.numpy as jnp
 import jax.tree_util as jtu
 import numpy as np
 
+from ._cache import cached
 from ._config import float64
 from ._gait import (
+    FIRST_ORDER,
     Gait,
     _raise_if_failed,
-    _solve,
-    fixed_point,
+    gait_at,
     prepare,
+    stride_outputs,
 )
 from ._hybrid import Integrator
 from ._results import RESULTS
@@ -75,7 +77,7 @@ class Sensitivity(eqx.Module):
             return eqx.Module.__repr__(self)
 
 
-_FIRST_ORDER = ("speed", "slope_speed", "step_time", "step_length", "froude")
+_FIRST_ORDER = FIRST_ORDER
 
 
 def gait_outputs(model, x, outputs, period, integrator):
@@ -84,30 +86,30 @@ def gait_outputs(model, x, outputs, period, integrator):
     if "spectral_radius" in outputs:
         jac = jax.jacfwd(lambda y: stride_power(model, y, period, integrator)[0])(x)
         values["spectral_radius"] = jnp.max(jnp.abs(jnp.linalg.eigvals(jac)))
-    if any(o in _FIRST_ORDER for o in outputs):
+    if any(o in FIRST_ORDER for o in outputs):
         _, records = stride_power(model, x, period, integrator)
-        time = jnp.sum(records.step_time)
-        length = jnp.sum(records.step_length)
-        slope_speed = length / time
-        speed = slope_speed * jnp.cos(model.slope)
-        values.update(
-            step_time=time / period,
-            step_length=length / period,
-            slope_speed=slope_speed,
-            speed=speed,
-            froude=speed**2 / (model.gravity * model.length()),
-        )
+        values.update(stride_outputs(model, records))
     return {o: values[o] for o in outputs}
 
 
+@cached("sensitivity")
 @eqx.filter_jit
 def _derivative(model, x0, outputs, period, tol, max_steps, integrator):
-    def f(m):
-        x, _ = fixed_point(m, x0, period, tol, max_steps, integrator)
-        values = gait_outputs(m, x, outputs, period, integrator)
-        return values, values
+    """`(gradients, values, gait)`: `d output / d field` for each of `outputs` (dicts
+    of model-shaped pytrees and scalars) and the `Gait` from `x0`, in one program.
 
-    return jax.jacfwd(f, has_aux=True)(model)
+    Forward mode over the fields through `gait_at`'s implicit rule: Newton runs once
+    (a primal value), the Jacobian of the stride over `(x, fields)` once, and each
+    field's tangent is a matrix product and a 3 × 3 solve."""
+    radius = "spectral_radius" in outputs
+
+    def f(m):
+        gait = gait_at(m, x0, period, tol, max_steps, integrator, radius_tangent=radius)
+        values = {o: getattr(gait, o) for o in outputs}
+        return values, (values, gait)
+
+    grads, (values, gait) = jax.jacfwd(f, has_aux=True)(model)
+    return grads, values, gait
 
 
 @float64
@@ -125,9 +127,10 @@ def sensitivity(
     """Derivative of a gait output with respect to every floating-point model field.
 
     Implicit differentiation through the fixed point `x* = P^k(x*, p)`:
-    `dx*/dp = (I - ∂P/∂x)⁻¹ ∂P/∂p` (optimistix's implicit adjoint, forward mode), then
-    the chain rule through the output; no finite differences and no unrolled Newton.
-    Works under `jax.jit` and `jax.vmap` (with `throw=False`).
+    `dx*/dp = (I - ∂P/∂x)⁻¹ ∂P/∂p`, then the chain rule through the output, from one
+    forward pass of the stride over `(x*, every field)` at the converged gait; no
+    finite differences and no unrolled Newton. Works under `jax.jit` and `jax.vmap`
+    (with `throw=False`); `jax.grad` of a `find_gait` output gives the same numbers.
 
     **Arguments:** `model`; `output`, one of `jaxwalk.OUTPUTS` (`"speed"`,
     `"slope_speed"`, `"step_time"`, `"step_length"`, `"froude"`,
@@ -144,31 +147,16 @@ def sensitivity(
             f"unknown output {output!r}; choose one of {', '.join(OUTPUTS)}"
         )
     model, x0, args = prepare(model, guess, period, tol, max_steps, integrator)
-    gait = _solve(model, x0, *args)
+    outputs = ("spectral_radius",) if output == "spectral_radius" else FIRST_ORDER
+    # All first-order outputs share one compiled program; the spectral radius (a
+    # second derivative of the stride map) has its own.
+    grads, values, gait = _derivative(model, x0, outputs, *args)
     if throw:
         gait = _raise_if_failed(gait)
     ok = gait.result == RESULTS.successful
-    outputs = ("spectral_radius",) if output == "spectral_radius" else _FIRST_ORDER
-    if not isinstance(ok, jax.core.Tracer) and not bool(ok):
-        # No gait: nothing to differentiate (and the implicit derivative's linear
-        # solve at a non-fixed point could fail outright). NaN, and `gait.result`.
-        nan_model = jtu.tree_map(lambda p: jnp.full(jnp.shape(p), jnp.nan), model)
-        return Sensitivity(
-            output=output,
-            value=jnp.asarray(jnp.nan),
-            gradient=nan_model,
-            elasticity=nan_model,
-            gait=gait,
-        )
-    start = jnp.where(ok, gait.state, x0)
-    # All first-order outputs share one compiled derivative; the spectral radius
-    # (a second derivative of the stride map) has its own. (Under `vmap`, give it
-    # verified gaits, as `sweep` does: a member without one may stop the batch.)
-    grads, values = _derivative(model, start, outputs, *args)
-    grad, value = grads[output], values[output]
     nan = lambda a: jnp.where(ok, a, jnp.nan)  # noqa: E731
-    grad = jtu.tree_map(nan, grad)
-    value = nan(value)
+    grad = jtu.tree_map(nan, grads[output])
+    value = nan(values[output])
     elasticity = jtu.tree_map(lambda g, p: g * p / value, grad, model)
     return Sensitivity(
         output=output, value=value, gradient=grad, elasticity=elasticity, gait=gait

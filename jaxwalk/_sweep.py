@@ -578,7 +578,7 @@ def _grid_gradients(stacked, gait, ok, outputs, args, batch_size, n_dev):
         if not group:
             continue
         key = _FIRST_ORDER if group[0] in _FIRST_ORDER else ("spectral_radius",)
-        g, _ = gradients_many(
+        g, *_ = gradients_many(
             take(stacked, idx),
             np.asarray(gait.state)[idx],
             key,
