@@ -404,6 +404,23 @@ def _cmd_reproduce(args):
     return 0
 
 
+def _cmd_cache(args):
+    from . import _cache
+
+    if args.action == "clear":
+        n = _cache.clear_cache()
+        print(f"removed {n} stored program(s) from {_cache.cache_dir()}")
+        return 0
+    entries = _cache.cache_entries()
+    state = "on" if _cache.cache_enabled() else "off (JAXWALK_CACHE=0 or EQX_ON_ERROR)"
+    print(f"program cache: {_cache.cache_dir()} ({state})")
+    total = sum(size for _, size in entries)
+    print(f"{len(entries)} program(s), {total / 2**20:.1f} MiB")
+    for path, size in entries:
+        print(f"  {path.name}  {size / 2**20:.1f} MiB")
+    return 0
+
+
 def _parser():
     p = argparse.ArgumentParser(
         prog="jaxwalk",
@@ -487,6 +504,10 @@ def _parser():
     rp.add_argument("--steps", type=int, default=300)
     rp.add_argument("--transient", type=int, default=200)
     rp.add_argument("--force", action="store_true", help="overwrite existing files")
+    ch = sub.add_parser(
+        "cache", help="the stored compiled programs: info (default) or clear"
+    )
+    ch.add_argument("action", nargs="?", choices=("info", "clear"), default="info")
     return p
 
 
@@ -504,6 +525,8 @@ def main(argv=None):
     try:
         if args.command == "reproduce":
             return _cmd_reproduce(args)
+        if args.command == "cache":
+            return _cmd_cache(args)
         model = _build_model(args)
         command = {
             "gait": _cmd_gait,
@@ -519,40 +542,8 @@ def main(argv=None):
         return 2
 
 
-def _fast_start():
-    """Reuse compiled programs across runs of the command.
-
-    JAX's persistent compilation cache (in `$XDG_CACHE_HOME/jaxwalk/xla`, or
-    `~/.cache/jaxwalk/xla`) skips XLA compilation on every run after the first
-    (measured: `jaxwalk gait` 26 s -> 12 s; tracing remains). JAX never caches an
-    executable that contains a host callback, and equinox's runtime errors are host
-    callbacks (lineax's linear solves inside optimistix's implicit derivatives raise
-    through them). The command always solves with `throw=False` and reports result
-    codes, so it runs with equinox's `EQX_ON_ERROR=nan` behaviour: such an error
-    becomes NaN, which jaxwalk's verification turns into a failure code. Set
-    `JAXWALK_CACHE=0` to turn both off, or `EQX_ON_ERROR` / JAX's own cache options
-    to choose for yourself.
-    """
-    if os.environ.get("JAXWALK_CACHE", "1") == "0":
-        return
-    import jax
-
-    if not os.environ.get("JAX_COMPILATION_CACHE_DIR"):
-        root = os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache")
-        jax.config.update(
-            "jax_compilation_cache_dir", os.path.join(root, "jaxwalk", "xla")
-        )
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
-    if "EQX_ON_ERROR" not in os.environ:
-        from equinox import _errors
-
-        if getattr(_errors, "EQX_ON_ERROR", None) == "raise":
-            _errors.EQX_ON_ERROR = "nan"
-
-
 def console():
-    """The `jaxwalk` console script: `main` with the compilation cache on."""
-    _fast_start()
+    """The `jaxwalk` console script."""
     raise SystemExit(main())
 
 

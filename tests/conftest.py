@@ -1,6 +1,16 @@
-"""Strict numerics for every test: float64 on before anything is traced."""
+"""Strict numerics for every test: float64 on before anything is traced. The
+stored-program cache lives in a fresh folder for the session (shared with the
+subprocess tests through the environment), so a run never reads programs that
+an earlier run or another checkout left."""
 
-import jax
+import os
+import tempfile
+
+os.environ.setdefault(
+    "JAXWALK_CACHE_DIR", tempfile.mkdtemp(prefix="jaxwalk-test-cache-")
+)
+
+import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 

@@ -92,15 +92,15 @@ def test_walk_and_bifurcation_commands(capsys, tmp_path):
     assert png.read_bytes()[:4] == b"\x89PNG"
 
 
-def test_console_script_reuses_compiled_programs(tmp_path):
-    """`python -m jaxwalk` (the console script) writes JAX's persistent cache; a
-    second run reads it and prints the same gait."""
+def test_console_script_reuses_stored_programs(tmp_path):
+    """`python -m jaxwalk` (the console script) stores its compiled gait program; a
+    second run loads it instead of compiling and prints the same gait;
+    `cache info` lists it and `cache clear` removes it."""
     import os
     import subprocess
     import sys
 
-    env = dict(os.environ, XDG_CACHE_HOME=str(tmp_path))
-    env.pop("JAX_COMPILATION_CACHE_DIR", None)
+    env = dict(os.environ, JAXWALK_CACHE_DIR=str(tmp_path))
     env.pop("EQX_ON_ERROR", None)
     argv = [sys.executable, "-m", "jaxwalk", "gait", "--model", "simplest", "--json"]
     runs = [
@@ -110,8 +110,15 @@ def test_console_script_reuses_compiled_programs(tmp_path):
     assert [r.returncode for r in runs] == [0, 0], runs[0].stderr
     assert runs[0].stdout == runs[1].stdout
     assert json.loads(runs[0].stdout)["result"] == "verified"
-    cache = tmp_path / "jaxwalk" / "xla"
-    assert any("_solve" in p.name for p in cache.iterdir())
+    stored = list((tmp_path / "programs").glob("gait-*.jwx"))
+    assert len(stored) == 1
+    cache = [sys.executable, "-m", "jaxwalk", "cache"]
+    info = subprocess.run(cache, env=env, capture_output=True, text=True)
+    assert info.returncode == 0 and stored[0].name in info.stdout
+    assert "1 program(s)" in info.stdout
+    clear = subprocess.run([*cache, "clear"], env=env, capture_output=True, text=True)
+    assert clear.returncode == 0 and "removed 1 stored program" in clear.stdout
+    assert not list((tmp_path / "programs").glob("*.jwx"))
 
 
 def test_simulate_command_and_more_error_paths(capsys):

@@ -1,0 +1,252 @@
+"""Compiled gait programs kept on disk, so a new process neither traces nor compiles.
+
+The first call of `find_gait` traces diffrax, optimistix and equinox code for
+seconds and XLA compiles the result for longer. Every later process asks for the
+same programs: only the walker's numbers differ, and they are arguments. So each
+entry point (`find_gait`, `sensitivity`, the sweep and walk kernels) is wrapped in
+`cached`: a call with concrete arguments looks its program up by everything that
+fixes it (the function, the model class and its static options, the shapes and
+dtypes of the array arguments, and the jaxwalk, jax and jaxlib versions, backend
+and CPU), and runs the stored executable. A miss compiles as usual and stores the
+result (`jax.experimental.serialize_executable`) in one file, written to a
+temporary name and renamed, so concurrent writers never leave half a file. An
+unreadable or stale file is rebuilt, never an error.
+
+Where it is: `$JAXWALK_CACHE_DIR`, else `$XDG_CACHE_HOME/jaxwalk`, else
+`~/.cache/jaxwalk` (subfolder `programs`). `JAXWALK_CACHE=0` turns it off (every
+call then traces and compiles as plain `jax.jit` does). `jaxwalk cache info` and
+`jaxwalk cache clear` inspect and empty it.
+
+What it changes: nothing in JAX's configuration. Equinox's runtime checks (host
+callbacks) cannot be stored, so the stored programs are traced with equinox's
+`EQX_ON_ERROR=nan` behaviour: a failed check inside (for example a singular linear
+solve in an event-time derivative) gives NaN, which the gait verification turns
+into a result code, as the `throw=False` results promise. If you set `EQX_ON_ERROR`
+yourself, jaxwalk respects it and does not use the cache. Calls inside `jit`,
+`vmap` or autodiff (traced arguments) always take the plain traced path.
+"""
+
+import contextlib
+import functools
+import hashlib
+import os
+import pickle
+import platform
+import tempfile
+import threading
+from pathlib import Path
+
+import equinox as eqx
+import jax
+import jax.tree_util as jtu
+import jaxlib
+import numpy as np
+
+__all__ = ["cache_dir", "cache_enabled", "cache_entries", "cached", "clear_cache"]
+
+#: Bump when the file layout changes: older files are then misses, not errors.
+_FORMAT = 1
+_SUFFIX = ".jwx"
+_LOCK = threading.Lock()
+
+
+def cache_dir() -> Path:
+    """The folder holding the stored programs (it may not exist yet)."""
+    root = os.environ.get("JAXWALK_CACHE_DIR")
+    if not root:
+        base = os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache")
+        root = os.path.join(base, "jaxwalk")
+    return Path(root) / "programs"
+
+
+def cache_enabled() -> bool:
+    """Whether concrete calls use stored programs (`JAXWALK_CACHE` is not `0` and
+    `EQX_ON_ERROR` is unset or `nan`)."""
+    if os.environ.get("JAXWALK_CACHE", "1") == "0":
+        return False
+    return os.environ.get("EQX_ON_ERROR", "nan") == "nan"
+
+
+def cache_entries():
+    """`(path, bytes)` of every stored program."""
+    folder = cache_dir()
+    if not folder.is_dir():
+        return []
+    return [(p, p.stat().st_size) for p in sorted(folder.glob("*" + _SUFFIX))]
+
+
+def clear_cache() -> int:
+    """Delete every stored program; returns how many files were removed."""
+    n = 0
+    for path, _ in cache_entries():
+        with contextlib.suppress(OSError):
+            path.unlink()
+            n += 1
+    _MEMORY.clear()
+    return n
+
+
+@functools.cache
+def _machine():
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith(("model name", "flags")):
+                cpu += "|" + line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    from . import __version__
+
+    return (
+        _FORMAT,
+        __version__,
+        jax.__version__,
+        jaxlib.__version__,
+        jax.default_backend(),
+        str(jax.devices()[0].device_kind),
+        cpu,
+    )
+
+
+@contextlib.contextmanager
+def _errors_as_nan():
+    # equinox reads EQX_ON_ERROR once, at import, into this module attribute, and
+    # has no public switch; it is read again whenever a check is traced, so setting
+    # it for the duration of one trace changes only the program being stored.
+    from equinox import _errors
+
+    old = getattr(_errors, "EQX_ON_ERROR", "raise")
+    _errors.EQX_ON_ERROR = "nan"
+    try:
+        yield
+    finally:
+        _errors.EQX_ON_ERROR = old
+
+
+#: In-process executables, by the call's structure (see `cached`).
+_MEMORY: dict = {}
+#: What the cache did in this process (for `jaxwalk cache info` and the tests).
+COUNTS = {"loaded": 0, "compiled": 0}
+
+
+class _Entry:
+    __slots__ = ("compiled", "out_tree")
+
+    def __init__(self, compiled, out_tree):
+        self.compiled, self.out_tree = compiled, out_tree
+
+
+def _skeleton(tree):
+    # The output structure as a picklable value: NumPy zeros of the right shapes.
+    # (A PyTreeDef of equinox Modules does not survive pickling.)
+    return jtu.tree_map(lambda s: np.zeros(s.shape, s.dtype), tree)
+
+
+def _compile(fn, static, in_tree, avals):
+    shapes = {}
+
+    def flat(*leaves):
+        args, kwargs = eqx.combine(jtu.tree_unflatten(in_tree, leaves), static)
+        out = fn(*args, **kwargs)
+        shapes["out"] = jtu.tree_map(
+            lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype), out
+        )
+        return jtu.tree_leaves(out)
+
+    with _errors_as_nan():
+        lowered = jax.jit(flat).lower(*avals)
+    return lowered.compile(), shapes["out"]
+
+
+@functools.cache
+def _bind_lapack():
+    # jaxlib binds its LAPACK kernels the first time it lowers a linear-algebra op;
+    # a loaded executable calls them without lowering anything (and crashes if
+    # they are unbound), so lower one small op first (~10 ms, once a process).
+    jax.jit(jax.numpy.linalg.solve).lower(
+        jax.ShapeDtypeStruct((2, 2), np.float32), jax.ShapeDtypeStruct((2,), np.float32)
+    )
+
+
+def _load(path):
+    from jax.experimental import serialize_executable
+
+    _bind_lapack()
+    with open(path, "rb") as f:
+        version, payload, in_tree, out_tree, skeleton = pickle.load(f)
+    if version != _FORMAT:
+        raise ValueError("stale entry")
+    compiled = serialize_executable.deserialize_and_load(payload, in_tree, out_tree)
+    return _Entry(compiled, jtu.tree_structure(skeleton))
+
+
+def _store(path, compiled, out_shapes):
+    from jax.experimental import serialize_executable
+
+    payload, in_tree, out_tree = serialize_executable.serialize(compiled)
+    blob = pickle.dumps((_FORMAT, payload, in_tree, out_tree, _skeleton(out_shapes)))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=_SUFFIX)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(blob)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def _is_traced(leaves):
+    return any(isinstance(x, jax.core.Tracer) for x in leaves)
+
+
+def cached(name):
+    """Decorator: run `fn` (a pure JAX function of pytrees) from stored executables
+    when called with concrete arguments; see the module docstring."""
+
+    def wrap(fn):
+        @functools.wraps(fn)
+        def wrapper(*args, **kwargs):
+            dynamic, static = eqx.partition((args, kwargs), eqx.is_array)
+            leaves, in_tree = jtu.tree_flatten(dynamic)
+            if not cache_enabled() or _is_traced(leaves):
+                return fn(*args, **kwargs)
+            avals = tuple(jax.ShapeDtypeStruct(np.shape(x), x.dtype) for x in leaves)
+            static_leaves, static_tree = jtu.tree_flatten(static)
+            key = (name, in_tree, static_tree, tuple(map(repr, static_leaves)), avals)
+            entry = _MEMORY.get(key)
+            if entry is None:
+                entry = _lookup(name, fn, static, in_tree, avals, key)
+            out = entry.compiled(*leaves)
+            return jtu.tree_unflatten(entry.out_tree, out)
+
+        wrapper.uncached = fn
+        return wrapper
+
+    return wrap
+
+
+def _lookup(name, fn, static, in_tree, avals, key):
+    text = repr((_machine(), key[1:4], [(a.shape, str(a.dtype)) for a in avals]))
+    digest = hashlib.sha256(text.encode()).hexdigest()[:32]
+    path = cache_dir() / f"{name}-{digest}{_SUFFIX}"
+    entry = None
+    if path.is_file():
+        try:
+            entry = _load(path)
+            COUNTS["loaded"] += 1
+        except Exception:  # corrupt, truncated or stale: rebuild it
+            with contextlib.suppress(OSError):
+                path.unlink()
+    if entry is None:
+        compiled, out_shapes = _compile(fn, static, in_tree, avals)
+        COUNTS["compiled"] += 1
+        try:
+            _store(path, compiled, out_shapes)
+        except OSError:
+            pass  # a read-only or full disk costs speed, never the answer
+        entry = _Entry(compiled, jtu.tree_structure(_skeleton(out_shapes)))
+    with _LOCK:
+        _MEMORY[key] = entry
+    return entry
