@@ -19,7 +19,9 @@ import os
 import platform
 import resource
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -98,7 +100,7 @@ def run(quick=False, repeats=None, out=print):
     sb = load_baseline()
     repeats = repeats or (1 if quick else 5)
     walk_steps = 40 if quick else 500
-    grid = (4, 4) if quick else (40, 25)
+    grid = (4, 4) if quick else (16, 16)
     sample = 2 if quick else 8
     model = jw.presets.gb_female()
     params = sb.params_from_model(model)
@@ -240,6 +242,173 @@ def run(quick=False, repeats=None, out=print):
     return rows
 
 
+#: Issue 11's targets: (key, what, target, unit, "max" or "min").
+TARGETS = [
+    ("cli_gait_warm", "`jaxwalk gait`, whole process, cache warm", 3.0, "s", "max"),
+    (
+        "cli_sens_warm",
+        "`jaxwalk sensitivity`, whole process, cache warm",
+        3.5,
+        "s",
+        "max",
+    ),
+    ("cli_gait_cold", "`jaxwalk gait`, whole process, empty cache", 12.0, "s", "max"),
+    (
+        "cli_sens_cold",
+        "`jaxwalk sensitivity`, whole process, empty cache",
+        20.0,
+        "s",
+        "max",
+    ),
+    (
+        "fresh_find_gait",
+        "first `find_gait` in a fresh process after import, cache warm",
+        1.5,
+        "s",
+        "max",
+    ),
+    (
+        "sens_warm",
+        "warm `sensitivity(guess=gait)` (gait, multipliers, 12 derivatives)",
+        0.020,
+        "s",
+        "max",
+    ),
+    (
+        "gait_sens_warm",
+        "warm `find_gait` + `sensitivity` from the default guess",
+        0.035,
+        "s",
+        "max",
+    ),
+    (
+        "sweep_grad",
+        "16 x 16 sweep with speed gradients, warm",
+        300.0,
+        "points/s",
+        "min",
+    ),
+    ("sweep", "16 x 16 sweep without gradients, warm", 600.0, "points/s", "min"),
+    ("walk", "500-step walk, warm", 0.300, "s", "max"),
+]
+
+_FRESH = """
+import time, sys
+t0 = time.perf_counter()
+import jax
+jax.config.update("jax_enable_x64", True)
+import jaxwalk as jw
+t1 = time.perf_counter()
+g = jw.find_gait(jw.presets.gb_female())
+g.speed.block_until_ready()
+print(time.perf_counter() - t1, t1 - t0)
+"""
+
+#: The SciPy way as a user writes it: one script, gait + multipliers + the 12
+#: gradients by the implicit formula (benchmarks/scipy_baseline.py's functions).
+_SCIPY_SCRIPT = """
+import sys
+sys.path.insert(0, {here!r})
+import scipy_baseline as sb
+p = sb.GB_FEMALE
+g = sb.find_gait(p)
+sb.multipliers(p, g.state)
+print(sb.speed_gradient_implicit(p, g.state)["foot_radius"])
+"""
+
+
+def _wall(argv, env, repeats=1):
+    """Median wall time of `argv` (a whole process), s."""
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        r = subprocess.run(argv, env=env, capture_output=True, text=True)
+        times.append(time.perf_counter() - t0)
+        if r.returncode != 0:
+            raise SystemExit(f"{argv} failed: {r.stderr[-2000:]}")
+    return statistics.median(times), r.stdout
+
+
+def targets(quick=False, repeats=3, out=print):
+    """Measure each of `TARGETS` (whole-process rows only in full mode): a dict."""
+    got = {}
+    env = dict(os.environ)
+    env.pop("EQX_ON_ERROR", None)
+    if not quick:
+        with tempfile.TemporaryDirectory() as cache:
+            env["JAXWALK_CACHE_DIR"] = cache
+            cli = [sys.executable, "-m", "jaxwalk"]
+            got["cli_gait_cold"], _ = _wall([*cli, "gait"], env)
+            got["cli_gait_warm"], _ = _wall([*cli, "gait"], env, repeats)
+            got["cli_sens_cold"], _ = _wall([*cli, "sensitivity"], env)
+            got["cli_sens_warm"], _ = _wall([*cli, "sensitivity"], env, repeats)
+            fresh = [sys.executable, "-c", _FRESH]
+            runs = [float(_wall(fresh, env)[1].split()[0]) for _ in range(repeats)]
+            got["fresh_find_gait"] = statistics.median(runs)
+        scipy_cli, _ = _wall(
+            [sys.executable, "-c", _SCIPY_SCRIPT.format(here=str(HERE))], env, repeats
+        )
+        out(
+            f"SciPy script (gait, multipliers, 12 gradients), whole process: {scipy_cli:.2f} s"
+        )
+        got["scipy_cli"] = scipy_cli
+    model = jw.presets.gb_female()
+    gait = block(jw.find_gait(model))
+    block(jw.sensitivity(model, guess=gait).value)
+    n = 5 if quick else 20
+    got["sens_warm"] = median_time(
+        lambda: block(jw.sensitivity(model, guess=gait).value), n
+    )
+
+    def both():
+        g = jw.find_gait(model)
+        return block(jw.sensitivity(model, guess=g).value)
+
+    both()
+    got["gait_sens_warm"] = median_time(both, n)
+    side = 4 if quick else 16
+    radii = np.linspace(0.30, 0.33, side)
+    slopes = np.linspace(0.17, 0.21, side)
+    for key, kw in (("sweep", {}), ("sweep_grad", {"gradients": ("speed",)})):
+
+        def go(kw=kw):
+            return block(
+                jw.sweep(model, foot_radius=radii, slope=slopes, **kw).gait.speed
+            )
+
+        go()
+        got[key] = side * side / median_time(go, 1 if quick else 3)
+    steps = 40 if quick else 500
+    start = np.asarray(gait.state) * (1 + 1e-4)
+    block(jw.walk(model, start, steps=steps).sections)
+    got["walk"] = median_time(
+        lambda: block(jw.walk(model, start, steps=steps).sections), 3 if quick else 5
+    )
+    return got
+
+
+def targets_table(got):
+    """Markdown: each target, the measured figure, met or not."""
+    lines = ["| target | wanted | measured | met |", "|---|---|---|---|"]
+    for key, what, want, unit, sense in TARGETS:
+        if key not in got:
+            continue
+        v = got[key]
+        ok = v <= want if sense == "max" else v >= want
+        fmt = (
+            (lambda x: f"{x * 1e3:.1f} ms")
+            if unit == "s" and want < 1
+            else (
+                (lambda x: f"{x:.2f} s")
+                if unit == "s"
+                else (lambda x: f"{x:.0f} points/s")
+            )
+        )
+        wanted = ("≤ " if sense == "max" else "≥ ") + fmt(want)
+        lines.append(f"| {what} | {wanted} | {fmt(v)} | {'yes' if ok else 'no'} |")
+    return "\n".join(lines)
+
+
 def table(rows):
     """The rows as a markdown table."""
     lines = [
@@ -263,14 +432,22 @@ def main(argv=None):
     p.add_argument("--quick", action="store_true", help="small sizes, one repeat")
     p.add_argument("--repeats", type=int, default=None, help="warm repeats per row")
     p.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
+    p.add_argument(
+        "--no-targets", action="store_true", help="skip the issue-11 target rows"
+    )
     args = p.parse_args(argv)
     t0 = time.perf_counter()
     rows = run(quick=args.quick, repeats=args.repeats)
     print()
     print(table(rows))
+    got = {}
+    if not args.no_targets:
+        got = targets(quick=args.quick)
+        print()
+        print(targets_table(got))
     print(f"\ntotal wall time {time.perf_counter() - t0:.0f} s")
     if args.json:
-        Path(args.json).write_text(json.dumps(rows, indent=2))
+        Path(args.json).write_text(json.dumps({"rows": rows, "targets": got}, indent=2))
     return 0
 
 

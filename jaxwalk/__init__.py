@@ -18,7 +18,9 @@ from ._models._abstract import AbstractWalker as AbstractWalker
 from ._models._compass import CompassWalker as CompassWalker
 from ._models._kneed import KneedWalker as KneedWalker
 from ._models._simplest import SimplestWalker as SimplestWalker
+from ._newton import DampedNewton as DampedNewton
 from ._results import RESULTS as RESULTS
+from ._results import is_successful as is_successful
 from ._sensitivity import OUTPUTS as OUTPUTS
 from ._sensitivity import Sensitivity as Sensitivity
 from ._sensitivity import sensitivity as sensitivity

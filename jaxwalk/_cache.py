@@ -197,8 +197,18 @@ def _store(path, compiled, out_shapes):
         raise
 
 
-def _is_traced(leaves):
-    return any(isinstance(x, jax.core.Tracer) for x in leaves)
+def _bypass(leaves):
+    # Traced arguments (inside jit/vmap/autodiff) and arrays spread over several
+    # devices (a stored executable is compiled for one) take the traced path.
+    if jax.process_count() > 1:
+        return True  # multi-process runs place outputs across hosts
+    for x in leaves:
+        if isinstance(x, jax.core.Tracer):
+            return True
+        sharding = getattr(x, "sharding", None)
+        if sharding is not None and len(sharding.device_set) > 1:
+            return True
+    return False
 
 
 def cached(name):
@@ -210,7 +220,7 @@ def cached(name):
         def wrapper(*args, **kwargs):
             dynamic, static = eqx.partition((args, kwargs), eqx.is_array)
             leaves, in_tree = jtu.tree_flatten(dynamic)
-            if not cache_enabled() or _is_traced(leaves):
+            if not cache_enabled() or _bypass(leaves):
                 return fn(*args, **kwargs)
             avals = tuple(jax.ShapeDtypeStruct(np.shape(x), x.dtype) for x in leaves)
             static_leaves, static_tree = jtu.tree_flatten(static)

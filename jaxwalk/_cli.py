@@ -78,6 +78,8 @@ def _gait_dict(gait):
         "multipliers": _jsonable(gait.multipliers),
         "spectral_radius": float(gait.spectral_radius),
         "stable": bool(gait.stable),
+        "foot_arc_rad": float(gait.foot_arc),
+        "min_hip_height_m": float(gait.min_hip_height),
         "residual": float(gait.residual),
     }
 

@@ -19,7 +19,7 @@ from ._axes import DERIVED, SetField
 from ._config import float64
 from ._gait import Gait, _verify, canonical_model, find_gait
 from ._hybrid import Integrator
-from ._results import RESULTS
+from ._results import is_successful
 from ._stride import stride_power
 
 __all__ = ["Branch", "BranchPoint", "continuation", "switch_branch"]
@@ -396,4 +396,4 @@ def switch_branch(
 
 
 def _ok(result):
-    return int(np.asarray(result._value)) == int(RESULTS.successful._value)
+    return bool(is_successful(result))

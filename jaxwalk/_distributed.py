@@ -6,6 +6,7 @@ import numpy as np
 from ._axes import as_axis
 from ._config import float64
 from ._gait import canonical_model
+from ._results import code
 from ._sweep import sweep
 
 __all__ = ["sweep_across_processes"]
@@ -63,7 +64,7 @@ def sweep_across_processes(model, *axes, **kwargs):
     numeric = [c for c in df.columns if c != "result"]
     block = df[numeric].to_numpy(dtype=np.float64)
     pad = np.full(((width - len(mine)) * rows_per_slice, block.shape[1]), np.nan)
-    codes = np.asarray(local.gait.result._value).reshape(-1).astype(np.int32)
+    codes = code(local.gait.result).reshape(-1).astype(np.int32)
     padded = np.concatenate([block, pad])
     code_pad = np.concatenate([codes, np.full(len(pad), -1, np.int32)])
     gathered = np.asarray(multihost_utils.process_allgather(padded))

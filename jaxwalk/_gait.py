@@ -14,7 +14,7 @@ from ._hybrid import Integrator, StepRecord, ground_reaction, section_to_state
 from ._models._abstract import AbstractWalker
 from ._models._validate import rules_ok
 from ._newton import DampedNewton
-from ._results import RESULTS
+from ._results import RESULTS, code, is_successful
 from ._stride import stride_power
 
 __all__ = [
@@ -51,6 +51,9 @@ class Gait(eqx.Module):
     - `slope_speed`: mean speed along the slope. `froude`: `speed² / (g L)`.
     - `multipliers`: eigenvalues of the Jacobian of `P^k` (autodiff), complex `(3,)`.
     - `spectral_radius`, `stable` (all |λ| < 1).
+    - `foot_arc`: the largest angle between the stance leg and the slope normal
+      over the period, rad: the walker rolls on `± foot_arc` of its foot circle.
+      `min_hip_height`: the lowest hip height above the slope, m.
     - `residual`: `max |P^k(x) - x|`. `steps`: the per-step `StepRecord`s, `(k, ...)`.
     - `result`: `RESULTS.successful` for a verified gait; otherwise why not. Float
       fields of a failed gait are NaN.
@@ -66,10 +69,17 @@ class Gait(eqx.Module):
     multipliers: jax.Array
     spectral_radius: jax.Array
     stable: jax.Array
+    foot_arc: jax.Array
+    min_hip_height: jax.Array
     residual: jax.Array
     energy_error: jax.Array
     steps: StepRecord
     result: RESULTS
+
+    @property
+    def ok(self) -> jax.Array:
+        """Boolean array: a verified gait (elementwise for a batch of gaits)."""
+        return is_successful(self.result)
 
     def __str__(self):
         try:
@@ -80,7 +90,7 @@ class Gait(eqx.Module):
 
 def _summary(g):
     res = g.result
-    msg = RESULTS[res] if np.ndim(res._value) == 0 else "batched"
+    msg = RESULTS[res] if np.ndim(code(res)) == 0 else "batched"
     ok = "verified" if msg == "" else f"FAILED: {msg}"
     mult = ", ".join(
         f"{complex(m).real:+.4f}{complex(m).imag:+.4f}j"
@@ -97,6 +107,8 @@ def _summary(g):
         f"  Floquet multipliers {mult}",
         f"  spectral radius     {float(g.spectral_radius):.6f} "
         f"({'stable' if bool(g.stable) else 'UNSTABLE'})",
+        f"  foot arc used       ±{float(g.foot_arc):.4f} rad, lowest hip "
+        f"{float(g.min_hip_height):.4f} m",
         f"  residual            {float(g.residual):.2e}",
     ]
     return "\n".join(lines)
@@ -250,7 +262,11 @@ def newton(model, x0, period, tol, max_steps, integrator, root_finder=None):
 
     def residual_fn(x, model_):
         xk, records = stride_power(model_, x, period, integrator)
-        return _finite(xk - x), (xk, records)
+        # A stride that fails (falls, scuffs, ...) has no residual: the stand-in
+        # makes the line search reject it, and a "fixed point" of a failed stride
+        # (the section a fall happens to end in) can never be converged on.
+        ok = jnp.all(records.result == RESULTS.successful)
+        return _finite(jnp.where(ok, xk - x, jnp.nan)), (xk, records)
 
     solver = DampedNewton(rtol=tol, atol=tol) if root_finder is None else root_finder
     sol = optx.root_find(
@@ -369,7 +385,17 @@ def _spectral_radius_jvp(primals, tangents, *, period, integrator):
     return _radius_of(jac), grad[:n] @ dx + grad[n:] @ dp
 
 
-def gait_at(model, x0, period, tol, max_steps, integrator, *, radius_tangent=True):
+def gait_at(
+    model,
+    x0,
+    period,
+    tol,
+    max_steps,
+    integrator,
+    root_finder=None,
+    *,
+    radius_tangent=True,
+):
     """The verified `Gait` from guess `x0` (traceable; see `find_gait`).
 
     Its `state` and outputs are differentiable in `model` (`gait_point`); its
@@ -377,7 +403,13 @@ def gait_at(model, x0, period, tol, max_steps, integrator, *, radius_tangent=Tru
     to compile, so callers that never differentiate it turn it off). `multipliers`
     carry no derivative (differentiate `spectral_radius`)."""
     x, values, (jac, xk, records, newton_result) = gait_point(
-        model, x0, period=period, tol=tol, max_steps=max_steps, integrator=integrator
+        model,
+        x0,
+        period=period,
+        tol=tol,
+        max_steps=max_steps,
+        integrator=integrator,
+        root_finder=root_finder,
     )
     residual = jnp.max(jnp.abs(xk - x))
     multipliers = jnp.linalg.eigvals(jax.lax.stop_gradient(jac))
@@ -393,6 +425,8 @@ def gait_at(model, x0, period, tol, max_steps, integrator, *, radius_tangent=Tru
         RESULTS.not_converged,
         result,
     )
+    # ... and a broken parameter rule before anything else.
+    result = RESULTS.where(rules_ok(model), result, RESULTS.invalid_parameters)
     good = result == RESULTS.successful
     nan = lambda a: jnp.where(good, a, jnp.nan)  # noqa: E731
     out = dict(zip(FIRST_ORDER, values, strict=True))
@@ -407,6 +441,8 @@ def gait_at(model, x0, period, tol, max_steps, integrator, *, radius_tangent=Tru
         multipliers=jnp.where(good, multipliers, jnp.nan + 0j),
         spectral_radius=nan(radius),
         stable=good & (radius < 1),
+        foot_arc=nan(jnp.max(records.contact_angle)),
+        min_hip_height=nan(jnp.min(records.min_hip_height)),
         residual=residual,
         energy_error=energy_error,
         steps=records,
@@ -416,8 +452,8 @@ def gait_at(model, x0, period, tol, max_steps, integrator, *, radius_tangent=Tru
 
 @cached("gait")
 @eqx.filter_jit
-def _solve(model, x0, period, tol, max_steps, integrator):
-    return gait_at(model, x0, period, tol, max_steps, integrator)
+def _solve(model, x0, period, tol, max_steps, integrator, root_finder=None):
+    return gait_at(model, x0, period, tol, max_steps, integrator, root_finder)
 
 
 @float64
@@ -429,6 +465,7 @@ def find_gait(
     tol: float = 1e-10,
     max_steps: int = 40,
     integrator: Integrator = Integrator(),
+    root_finder: optx.AbstractRootFinder | None = None,
     throw: bool = True,
 ) -> Gait:
     """Solve `x = P^k(x)` for a periodic gait with optimistix Newton.
@@ -441,7 +478,12 @@ def find_gait(
     - `period`: `k`; period-2, 4, ... gaits are found as fixed points of `P^k`.
     - `tol`: Newton's absolute and relative tolerance on the section state.
     - `max_steps`: Newton iterations.
-    - `integrator`: `jaxwalk.Integrator` options of the continuous phases.
+    - `integrator`: `jaxwalk.Integrator` options of the continuous phases (its
+      `solver` and `stepsize_controller` are diffrax objects).
+    - `root_finder`: an optimistix root finder for `P^k(x) - x = 0`; `None` is
+      `jaxwalk.DampedNewton(rtol=tol, atol=tol)` (Newton with a backtracking line
+      search that also rejects failed strides). With another root finder `tol`
+      still sets the verification threshold.
     - `throw`: raise if no verified gait is found; with `throw=False` (for `vmap`) the
       failure is in `Gait.result` and the gait's float fields are NaN.
 
@@ -451,7 +493,7 @@ def find_gait(
     failure's message if `throw=True` and no verified gait was found.
     """
     model, x0, args = prepare(model, guess, period, tol, max_steps, integrator)
-    gait = _solve(model, x0, *args)
+    gait = _solve(model, x0, *args, root_finder)
     if throw:
         gait = _raise_if_failed(gait)
     return gait
@@ -468,17 +510,15 @@ def prepare(model, guess, period, tol, max_steps, integrator):
 
 
 def _raise_if_failed(gait):
-    res = gait.result
-    if isinstance(res._value, jax.core.Tracer):
-        return _traced_throw(gait)
-    if np.ndim(res._value) == 0 and int(res._value) != int(RESULTS.successful._value):
+    ok = gait.ok
+    if isinstance(ok, jax.core.Tracer):
+        # Inside jit/vmap: equinox's runtime error, with the result's message.
+        speed = gait.result.error_if(gait.speed, ~ok)
+        return eqx.tree_at(lambda g: g.speed, gait, speed)
+    if np.ndim(ok) == 0 and not bool(ok):
+        # Concrete: a plain exception that also says how close Newton got.
         raise RuntimeError(
-            f"find_gait found no verified gait: {RESULTS[res]} "
+            f"find_gait found no verified gait: {RESULTS[gait.result]} "
             f"(residual {float(gait.residual):.2e})."
         )
     return gait
-
-
-def _traced_throw(gait):
-    speed = gait.result.error_if(gait.speed, gait.result != RESULTS.successful)
-    return eqx.tree_at(lambda g: g.speed, gait, speed)

@@ -19,26 +19,62 @@ from ._results import RESULTS
 __all__ = ["Integrator", "StepRecord", "ground_reaction", "section_to_state", "step"]
 
 
+_SOLVERS = {"dopri8": diffrax.Dopri8, "tsit5": diffrax.Tsit5, "dopri5": diffrax.Dopri5}
+
+
+def _as_solver(solver):
+    if isinstance(solver, str):
+        if solver not in _SOLVERS:
+            raise ValueError(
+                f"unknown solver {solver!r}; pass a diffrax solver instance "
+                f"(e.g. diffrax.Tsit5()) or one of {', '.join(_SOLVERS)}"
+            )
+        return _SOLVERS[solver]()
+    if not isinstance(solver, diffrax.AbstractSolver):
+        raise TypeError(f"solver must be a diffrax solver, got {type(solver)!r}")
+    return solver
+
+
 class Integrator(eqx.Module):
     """Options of the continuous-phase integration.
 
-    - `rtol`, `atol`: step-size controller tolerances. 1e-11 keeps the stride map
-      accurate to ~1e-10, so Newton can reach 1e-9 and finite differences of whole
-      gait solves (step ~1e-5) resolve gradients to ~1e-6 relative.
+    - `solver`: a diffrax solver instance (default `diffrax.Dopri8()`; an explicit
+      adaptive Runge-Kutta method with a dense interpolant, which events need). The
+      names `"dopri8"`, `"tsit5"`, `"dopri5"` are accepted too.
+    - `rtol`, `atol`: tolerances of the default step-size controller
+      (`diffrax.PIDController(rtol, atol)`). 1e-11 keeps the stride map accurate to
+      ~1e-10, so Newton can reach 1e-9 and finite differences of whole gait solves
+      (step ~1e-5) resolve gradients to ~1e-6 relative.
+    - `stepsize_controller`: a diffrax step-size controller instance instead of the
+      default (then `rtol`, `atol` are its business).
     - `max_steps`: solver steps per phase (Dopri8 takes ~20-60 at 1e-11).
     - `time_bound`: a phase longer than this many `sqrt(L/g)` is a fall.
     - `event_tol`: tolerance of the Newton root find that locates events.
+    - `max_contact_angle`: the largest angle (rad) between the stance leg and the
+      slope normal that a step may reach, i.e. how far along its round foot the
+      walker may roll (the foot arc is ± this angle about the leg's axis). A step
+      beyond it is `RESULTS.lies_down`. Default 1.2 rad (69°): see docs/model.md
+      ("Plausible gaits") for why; `jnp.pi / 2` turns the check off.
     """
 
-    solver: str = eqx.field(static=True, default="dopri8")
+    solver: diffrax.AbstractSolver = eqx.field(
+        static=True, default=diffrax.Dopri8(), converter=_as_solver
+    )
     rtol: float = eqx.field(static=True, default=1e-11)
     atol: float = eqx.field(static=True, default=1e-11)
+    stepsize_controller: diffrax.AbstractStepSizeController | None = eqx.field(
+        static=True, default=None
+    )
     max_steps: int = eqx.field(static=True, default=1024)
     time_bound: float = eqx.field(static=True, default=20.0)
     event_tol: float = eqx.field(static=True, default=1e-13)
+    max_contact_angle: float = eqx.field(static=True, default=1.2)
 
-
-_SOLVERS = {"dopri8": diffrax.Dopri8, "tsit5": diffrax.Tsit5, "dopri5": diffrax.Dopri5}
+    def controller(self):
+        """The step-size controller the phases are integrated with."""
+        if self.stepsize_controller is not None:
+            return self.stepsize_controller
+        return diffrax.PIDController(rtol=self.rtol, atol=self.atol)
 
 
 class StepRecord(eqx.Module):
@@ -51,6 +87,8 @@ class StepRecord(eqx.Module):
     impact_losses: jax.Array  # (n_phases,) kinetic energy change at each impact, J
     energy_drift: jax.Array  # continuous-phase energy change, J (should be ~0)
     heel_clearance: jax.Array  # swing foot centre height minus r at heel strike, m
+    contact_angle: jax.Array  # largest |stance angle| over the step (foot arc), rad
+    min_hip_height: jax.Array  # lowest hip height above the slope over the step, m
     result: RESULTS
 
 
@@ -87,12 +125,12 @@ def _solve_phase(model, phase, q, qd, opts, *, dense):
     )
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(_vector_field(model, phase, n)),
-        _SOLVERS[opts.solver](),
+        opts.solver,
         0.0,
         t_bound,
         None,
         jnp.concatenate([q, qd]),
-        stepsize_controller=diffrax.PIDController(rtol=opts.rtol, atol=opts.atol),
+        stepsize_controller=opts.controller(),
         event=event,
         saveat=diffrax.SaveAt(t1=True, dense=dense),
         adjoint=diffrax.ForwardMode(),
@@ -172,6 +210,7 @@ def step(model, x, opts, *, dense=False):
     q, qd = section_to_state(model, x)
     anchor = model.points(0, q)["stance_center"][0]
     result = RESULTS.successful
+    section = x  # replaced at the heel strike that ends the last phase
     t_total = jnp.asarray(0.0)
     times, losses, sols = [], [], []
     drift = jnp.asarray(0.0)
@@ -233,6 +272,19 @@ def step(model, x, opts, *, dense=False):
             )
         next_phase = (phase + 1) % model.n_phases
         q, qd = model.enter(next_phase, nu, nud)
+    # The stance leg's angle is monotonic over a step (it rotates forward, rigid,
+    # on its rolling foot), so its extremes are at the two heel strikes: the start
+    # `x[0]` and the end, where the new stance leg mirrors it (`-section[0]`).
+    contact = jnp.maximum(jnp.abs(x[0]), jnp.abs(section[0]))
+    hip_low = jnp.minimum(
+        model.points(0, section_to_state(model, x)[0])["hip"][1],
+        model.points(0, section_to_state(model, section)[0])["hip"][1],
+    )
+    result = RESULTS.where(
+        (result == RESULTS.successful) & (contact > opts.max_contact_angle),
+        RESULTS.lies_down,
+        result,
+    )
     result = RESULTS.where(sane, result, RESULTS.nonphysical_state)
     section = jnp.where(sane, section, jnp.nan)
     x = x_input
@@ -248,6 +300,8 @@ def step(model, x, opts, *, dense=False):
         impact_losses=jnp.stack(losses),
         energy_drift=drift,
         heel_clearance=clearance,
+        contact_angle=jnp.where(sane, contact, jnp.nan),
+        min_hip_height=jnp.where(sane, hip_low, jnp.nan),
         result=result,
     )
     return record, sols

@@ -369,10 +369,10 @@ def reproduce(
 def _report(s):
     ga, wa = s["base_fraction"]["gait"], s["base_fraction"]["walk"]
     gb, wb = s["base_metres"]["gait"], s["base_metres"]["walk"]
-    from ._results import RESULTS
+    from ._results import RESULTS, is_successful
 
     def gait_line(g):
-        if int(np.asarray(g.result._value)) != int(RESULTS.successful._value):
+        if not bool(is_successful(g.result)):
             return f"no period-1 gait ({RESULTS[g.result]})"
         mult = ", ".join(
             f"{complex(m).real:+.4f}"

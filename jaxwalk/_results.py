@@ -1,8 +1,11 @@
 """Result codes: the upstream diffrax/optimistix enumeration extended with walker outcomes."""
 
 import diffrax
+import jax
+import jax.numpy as jnp
+import numpy as np
 
-__all__ = ["RESULTS"]
+__all__ = ["RESULTS", "code", "from_code", "is_successful"]
 
 
 class RESULTS(diffrax.RESULTS):  # pyright: ignore[reportGeneralTypeIssues]
@@ -37,6 +40,11 @@ class RESULTS(diffrax.RESULTS):  # pyright: ignore[reportGeneralTypeIssues]
         "Non-physical: the stance foot is not loaded after heel strike (the ground "
         "would have to pull it down), or the trailing foot does not leave the ground."
     )
+    lies_down = (
+        "Implausible gait: the stance leg tilts further from the slope normal than "
+        "Integrator.max_contact_angle over the step (the walker rolls far along its "
+        "round foot and lies down instead of walking). Raise the limit to accept it."
+    )
     backward_step = (
         "Non-physical: the step goes backwards (step length or forward speed <= 0)."
     )
@@ -57,3 +65,24 @@ class RESULTS(diffrax.RESULTS):  # pyright: ignore[reportGeneralTypeIssues]
         "Non-physical gait: the post-impact state is not a valid start of a step "
         "(stance leg must lean back, move forward, and the swing leg be behind)."
     )
+
+
+def is_successful(result) -> jax.Array:
+    """Boolean array: `result` is `RESULTS.successful` (elementwise when batched).
+
+    The public test for a result code, like `diffrax.is_successful`; works on
+    concrete, traced and batched results."""
+    return jnp.asarray(result == RESULTS.successful)
+
+
+def code(result) -> np.ndarray:
+    """The integer code(s) of a concrete `result`, as a NumPy array (its one pytree
+    leaf; `RESULTS.successful` is 0)."""
+    (value,) = jax.tree_util.tree_leaves(result)
+    return np.asarray(value)
+
+
+def from_code(codes) -> RESULTS:
+    """The (batched) `RESULTS` item with integer `codes`, the inverse of `code`."""
+    treedef = jax.tree_util.tree_structure(RESULTS.successful)
+    return jax.tree_util.tree_unflatten(treedef, [np.asarray(codes, dtype=np.int32)])

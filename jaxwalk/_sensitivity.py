@@ -5,6 +5,7 @@ import jax
 import jax.numpy as jnp
 import jax.tree_util as jtu
 import numpy as np
+import optimistix as optx
 
 from ._cache import cached
 from ._config import float64
@@ -94,7 +95,9 @@ def gait_outputs(model, x, outputs, period, integrator):
 
 @cached("sensitivity")
 @eqx.filter_jit
-def _derivative(model, x0, outputs, period, tol, max_steps, integrator):
+def _derivative(
+    model, x0, outputs, period, tol, max_steps, integrator, root_finder=None
+):
     """`(gradients, values, gait)`: `d output / d field` for each of `outputs` (dicts
     of model-shaped pytrees and scalars) and the `Gait` from `x0`, in one program.
 
@@ -104,7 +107,16 @@ def _derivative(model, x0, outputs, period, tol, max_steps, integrator):
     radius = "spectral_radius" in outputs
 
     def f(m):
-        gait = gait_at(m, x0, period, tol, max_steps, integrator, radius_tangent=radius)
+        gait = gait_at(
+            m,
+            x0,
+            period,
+            tol,
+            max_steps,
+            integrator,
+            root_finder,
+            radius_tangent=radius,
+        )
         values = {o: getattr(gait, o) for o in outputs}
         return values, (values, gait)
 
@@ -122,6 +134,7 @@ def sensitivity(
     tol: float = 1e-10,
     max_steps: int = 40,
     integrator: Integrator = Integrator(),
+    root_finder: optx.AbstractRootFinder | None = None,
     throw: bool = True,
 ) -> Sensitivity:
     """Derivative of a gait output with respect to every floating-point model field.
@@ -150,7 +163,7 @@ def sensitivity(
     outputs = ("spectral_radius",) if output == "spectral_radius" else FIRST_ORDER
     # All first-order outputs share one compiled program; the spectral radius (a
     # second derivative of the stride map) has its own.
-    grads, values, gait = _derivative(model, x0, outputs, *args)
+    grads, values, gait = _derivative(model, x0, outputs, *args, root_finder)
     if throw:
         gait = _raise_if_failed(gait)
     ok = gait.result == RESULTS.successful

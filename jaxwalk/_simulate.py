@@ -5,6 +5,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._cache import cached
 from ._config import float64
 from ._gait import as_guess, canonical_model
 from ._hybrid import Integrator, StepRecord, step
@@ -67,6 +68,7 @@ def _pad3(a):
     return a if a.shape[-1] == 3 else jnp.concatenate([a, a[..., -1:]], axis=-1)
 
 
+@cached("simulate")
 @eqx.filter_jit
 def _simulate(model, x0, steps, samples, integrator):
     n_phases = model.n_phases

@@ -11,10 +11,11 @@ import numpy as np
 
 from ._axes import Axis, as_axis
 from ._batch import progress_bar, run_chunked, stack_models, take
+from ._cache import cached
 from ._config import float64
 from ._gait import Gait, _solve, as_guess, canonical_model
 from ._hybrid import Integrator
-from ._results import RESULTS
+from ._results import RESULTS, code, from_code, is_successful
 from ._sensitivity import _FIRST_ORDER, OUTPUTS, _derivative
 
 __all__ = ["Sweep", "sweep", "solve_many", "gradients_many"]
@@ -45,7 +46,7 @@ class Sweep(eqx.Module):
     @property
     def ok(self) -> np.ndarray:
         """Boolean grid: a verified gait was found."""
-        return np.asarray(self.gait.result._value) == int(RESULTS.successful._value)
+        return np.asarray(is_successful(self.gait.result))
 
     def grid(self, name: str) -> np.ndarray:
         """The values of axis `name` at every grid point, shape `shape`."""
@@ -105,13 +106,10 @@ class Sweep(eqx.Module):
 
     def messages(self) -> list[str]:
         """Per-point outcome in words (`"ok"` for a verified gait), C order."""
-        codes = np.asarray(self.gait.result._value).ravel()
+        codes = code(self.gait.result).ravel()
         out = []
-        for code, err in zip(codes, self.errors, strict=True):
-            if err:
-                out.append(err)
-            else:
-                out.append(RESULTS[_item(code)] or "ok")
+        for c, err in zip(codes, self.errors, strict=True):
+            out.append(err or RESULTS[from_code(c)] or "ok")
         return out
 
     def columns(self) -> dict[str, np.ndarray]:
@@ -179,12 +177,8 @@ class Sweep(eqx.Module):
         return f"Sweep over {axes}: {ok} of {n} points walk (verified gaits)"
 
 
-def _item(code):
-    """The `RESULTS` member with integer `code`."""
-    return type(RESULTS.successful)(np.asarray(code, dtype=np.int32), RESULTS)
-
-
 # ------------------------------------------------------------------ batched kernels
+@cached("gait-batch")
 @eqx.filter_jit
 def _solve_batch(models, x0s, period, tol, max_steps, integrator):
     return jax.vmap(lambda m, x: _solve(m, x, period, tol, max_steps, integrator))(
@@ -192,6 +186,7 @@ def _solve_batch(models, x0s, period, tol, max_steps, integrator):
     )
 
 
+@cached("sensitivity-batch")
 @eqx.filter_jit
 def _derivative_batch(models, x0s, outputs, period, tol, max_steps, integrator):
     return jax.vmap(
@@ -310,10 +305,10 @@ class _Store:
     def add(self, index, gait):
         c = len(self.chunks)
         self.chunks.append(gait)
-        codes = np.asarray(gait.result._value)
+        codes = code(gait.result)
         for row, i in enumerate(index):
             self.where[i] = (c, row)
-            self.ok[i] = codes[row] == int(RESULTS.successful._value)
+            self.ok[i] = codes[row] == code(RESULTS.successful)
             self.state[i] = np.asarray(gait.state)[row]
 
     def gather(self):
@@ -396,7 +391,7 @@ def sweep(
     if valid.any():
         anchor = _nearest(stacked, model, valid)
         base = _solve(model, jnp.asarray(x_guess), *args)
-        if int(base.result._value) == int(RESULTS.successful._value):
+        if bool(is_successful(base.result)):
             x_guess = np.asarray(base.state)
         first = solve_many(
             take(stacked, [anchor]),
@@ -540,18 +535,15 @@ def _retry(store, stacked, valid, shape, args, batch_size, n_dev):
             batch_size=batch_size,
             n_devices=n_dev,
         )
-        codes = np.asarray(out.result._value)
-        good = np.flatnonzero(codes == int(RESULTS.successful._value))
+        good = np.flatnonzero(np.asarray(is_successful(out.result)))
         if len(good) == 0:
             return
         store.add([todo[k] for k in good], take(out, good))
 
 
 def _as_invalid(gait):
-    code = np.full(
-        np.shape(gait.result._value),
-        int(RESULTS.invalid_parameters._value),
-        dtype=np.asarray(gait.result._value).dtype,
+    invalid = from_code(
+        np.full(code(gait.result).shape, code(RESULTS.invalid_parameters))
     )
 
     def nanify(a):
@@ -560,7 +552,7 @@ def _as_invalid(gait):
 
     gait = jtu.tree_map(nanify, gait)
     gait = eqx.tree_at(lambda g: g.stable, gait, np.zeros_like(gait.stable))
-    return eqx.tree_at(lambda g: g.result._value, gait, code)
+    return eqx.tree_at(lambda g: g.result, gait, invalid)
 
 
 def _grid_gradients(stacked, gait, ok, outputs, args, batch_size, n_dev):

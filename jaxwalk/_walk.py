@@ -8,6 +8,7 @@ import jax.tree_util as jtu
 import numpy as np
 
 from ._batch import progress_bar, run_chunked, stack_models
+from ._cache import cached
 from ._config import float64
 from ._gait import as_guess, canonical_model
 from ._hybrid import Integrator, step
@@ -152,6 +153,11 @@ def _walk_single(model, x0, steps, transient, max_period, tol, integrator, tick)
     return _walk_one(model, x0, steps, transient, max_period, tol, integrator, tick)
 
 
+# Without the progress callback (a host callback cannot be stored), from the cache.
+_walk_quiet = cached("walk")(_walk_single)
+
+
+@cached("walk-batch")
 @eqx.filter_jit
 def _walk_batch(models, x0s, steps, transient, max_period, tol, integrator):
     return jax.vmap(
@@ -243,7 +249,7 @@ def walk(
         tick = bar is not None and not bar.disable
         _BAR[0] = bar
         try:
-            out = _walk_single(stacked, x0, *args, tick)
+            out = (_walk_single if tick else _walk_quiet)(stacked, x0, *args, tick)
             jax.block_until_ready(out)
         finally:
             _BAR[0] = None

@@ -23,7 +23,8 @@ def test_quick_benchmark_runs_and_reports_every_row(tmp_path, capsys):
     assert run.main(["--quick", "--json", str(tmp_path / "rows.json")]) == 0
     out = capsys.readouterr().out
     assert "gait agreement" in out  # checked to 1e-8 before anything is timed
-    rows = json.loads((tmp_path / "rows.json").read_text())
+    report = json.loads((tmp_path / "rows.json").read_text())
+    rows = report["rows"]
     tasks = [r["task"] for r in rows]
     assert tasks.count("stride map") == 2 and tasks.count("find_gait") == 2
     assert any(t.startswith("sweep 16 points + gradients") for t in tasks)
@@ -32,3 +33,8 @@ def test_quick_benchmark_runs_and_reports_every_row(tmp_path, capsys):
         assert r["peak_rss_mb"] > 100
     table = run.table(rows)
     assert table in out and "SciPy / jaxwalk" in table
+    # The in-process targets are measured (the whole-process ones only in full mode).
+    got = report["targets"]
+    for key in ("sens_warm", "gait_sens_warm", "sweep", "sweep_grad", "walk"):
+        assert math.isfinite(got[key]) and got[key] > 0, key
+    assert run.targets_table(got) in out

@@ -3,7 +3,9 @@
 import subprocess
 import sys
 
+import diffrax
 import numpy as np
+import optimistix as optx
 import pytest
 
 import jaxwalk as jw
@@ -87,3 +89,34 @@ def test_readme_one_liner_prints_a_gait_without_enabling_x64():
     assert out.returncode == 0, out.stderr
     assert "verified" in out.stdout and "spectral radius" in out.stdout
     assert "x64 False float64" in out.stdout
+
+
+@pytest.mark.parametrize(
+    "integrator, root_finder",
+    [
+        (jw.Integrator(solver=diffrax.Tsit5()), None),
+        (jw.Integrator(solver="dopri5"), optx.Newton(rtol=1e-10, atol=1e-10)),
+    ],
+    ids=["tsit5-damped-newton", "dopri5-optimistix-newton"],
+)
+def test_solvers_are_objects(garcia_gait, integrator, root_finder):
+    # Another diffrax solver and another optimistix root finder find the same
+    # Garcia gait (Dopri8 + DampedNewton in the fixture): the fixed point to the
+    # integrators' error (~1e-10 at rtol 1e-11) and the multipliers to ~1e-7.
+    g = jw.find_gait(
+        jw.SimplestWalker(0.009), integrator=integrator, root_finder=root_finder
+    )
+    assert g.ok
+    np.testing.assert_allclose(g.state, garcia_gait.state, atol=1e-8)
+    np.testing.assert_allclose(
+        np.sort_complex(g.multipliers),
+        np.sort_complex(garcia_gait.multipliers),
+        atol=1e-6,
+    )
+
+
+def test_bad_solver_is_refused_with_a_message():
+    with pytest.raises(ValueError, match="unknown solver 'rk4'"):
+        jw.Integrator(solver="rk4")
+    with pytest.raises(TypeError, match="must be a diffrax solver"):
+        jw.Integrator(solver=optx.Newton(rtol=1e-8, atol=1e-8))

@@ -7,7 +7,14 @@ import numpy as np
 import pytest
 
 import jaxwalk as jw
-from jaxwalk._mechanics import _equations, _lagrange_rows, _rows, kinetic_energy
+from jaxwalk._mechanics import (
+    _equations,
+    _lagrange_rows,
+    _rows,
+    derived_equations,
+    kinetic_energy,
+    solve_symmetric,
+)
 
 sin, cos = np.sin, np.cos
 
@@ -222,3 +229,54 @@ def test_rolling_foot_contact_point_has_zero_velocity(gbt):
         return vc + omega * jnp.array([r, 0.0])
 
     assert np.max(np.abs(np.asarray(contact_material_velocity(q, qd)))) < 1e-14
+
+
+@pytest.mark.parametrize(
+    "model",
+    [
+        jw.presets.gb_female(),
+        jw.KneedWalker(),
+        jw.CompassWalker(),
+        jw.CompassWalker(foot_radius=0.0, hip_mass=0.0),
+    ],
+    ids=["gbt", "hsu-chen", "compass", "compass-point-feet"],
+)
+def test_closed_form_equals_the_derived_equations(model):
+    # The integrator's closed form (AbstractWalker.equations_of_motion) against the
+    # equations jaxwalk derives by autodiff from the same kinematics, at random
+    # states and at random parameters near the model's: equal to round-off
+    # (1e-13 of the entries' scale; the two differ only in operation order).
+    model = jw._gait.canonical_model(model)
+    rng = np.random.default_rng(7)
+    for trial in range(4):
+        scale = {
+            f: float(getattr(model, f)) * rng.uniform(0.8, 1.2)
+            for f in model.__dataclass_fields__
+            if f not in ("slope", "gravity")
+        }
+        m = (
+            model
+            if trial == 0
+            else jw._gait.canonical_model(
+                type(model)(**{**model_fields(model), **scale})
+            )
+        )
+        for phase in range(m.n_phases):
+            n = m.n_dof_per_phase[phase]
+            q, qd = jnp.asarray(rng.normal(size=n)), jnp.asarray(rng.normal(size=n) * 3)
+            mass, force = _equations(m, phase, q, qd)
+            ref_mass, ref_force = derived_equations(m, phase, q, qd)
+            tol = 1e-13 * (1 + float(jnp.max(jnp.abs(ref_mass))))
+            assert float(jnp.max(jnp.abs(mass - ref_mass))) < tol
+            tol = 1e-13 * (1 + float(jnp.max(jnp.abs(ref_force))))
+            assert float(jnp.max(jnp.abs(force - ref_force))) < tol
+            # The cofactor solve the integrator uses equals LU.
+            a = solve_symmetric(mass, force)
+            b = jnp.linalg.solve(mass, force)
+            assert float(jnp.max(jnp.abs(a - b))) < 1e-12 * (
+                1 + float(jnp.max(jnp.abs(b)))
+            )
+
+
+def model_fields(model):
+    return {f: getattr(model, f) for f in model.__dataclass_fields__}

@@ -1,6 +1,7 @@
 """Each failure code, produced by a real parameter set or start (not a mock)."""
 
 import numpy as np
+import optimistix as optx
 import pytest
 
 import jaxwalk as jw
@@ -60,14 +61,22 @@ def test_non_finite_strides_fail_with_a_code_not_an_exception(guess):
     assert np.isnan(float(gait.speed))
 
 
-def test_diverging_newton_on_a_real_walker_fails_cleanly(gbt):
-    # Found by benchmarks/random_walkers.py (seed 0, point 887): Newton diverges to
-    # rates of 1e40 rad/s; such states are no longer integrated (they overflowed in
-    # the event root finder, which raised through throw=False).
+def test_diverging_newton_on_a_real_walker_fails_cleanly_and_damping_rescues_it(gbt):
+    # Found by benchmarks/random_walkers.py (seed 0, point 887): plain Newton
+    # diverges to rates of 1e40 rad/s; such states are not integrated (they
+    # overflowed in the event root finder, which raised through throw=False), so it
+    # ends in a code. The line search of the default DampedNewton finds the gait.
     s = [1.08356039, 1.03633025, 0.95291252, 1.07849675, 1.09739838]
     model = scaled(gbt, s)
-    gait = jw.find_gait(model, guess=[0.68302427, -2.18549975, 1.38481867], throw=False)
+    guess = [0.68302427, -2.18549975, 1.38481867]
+    plain = optx.Newton(rtol=1e-10, atol=1e-10)
+    gait = jw.find_gait(model, guess=guess, root_finder=plain, throw=False)
     assert gait.result == R.not_converged
+    damped = jw.find_gait(model, guess=guess, throw=False)
+    assert bool(damped.ok), R[damped.result]
+    # The rescued gait is the walker's own: a released walker's stride returns it.
+    again = jw.simulate(model, damped.state, steps=1, samples=2)
+    np.testing.assert_allclose(again.final_state, damped.state, atol=1e-9)
 
 
 def test_standing_walker_and_absurd_start_give_their_codes(gbt):
@@ -84,8 +93,7 @@ def test_standing_walker_and_absurd_start_give_their_codes(gbt):
         steps=40,
         transient=20,
     )
-    codes = np.asarray(w.result._value)
-    assert codes[0] == int(jw.RESULTS.no_knee_strike._value)
-    assert codes[1] == int(jw.RESULTS.nonphysical_state._value)
+    assert bool((w.result == jw.RESULTS.no_knee_strike)[0])
+    assert bool((w.result == jw.RESULTS.nonphysical_state)[1])
     assert w.kind() == ["no step completed (see result)"] * 2
     assert np.isnan(np.asarray(w.mean_speed)).all()

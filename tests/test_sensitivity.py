@@ -87,7 +87,7 @@ def test_vmap_over_16_slopes_matches_a_python_loop():
         return jw.sensitivity(jw.SimplestWalker(s), "speed", throw=False)
 
     batched = jax.jit(jax.vmap(one))(slopes)
-    assert np.all(np.asarray(batched.gait.result._value) == 0)
+    assert np.all(np.asarray(jw.is_successful(batched.gait.result)))
     for i, s in enumerate(np.asarray(slopes)):
         single = one(float(s))
         assert np.allclose(batched.gait.state[i], single.gait.state, rtol=0, atol=1e-8)
@@ -106,3 +106,24 @@ def test_sensitivity_without_a_gait_is_nan_with_the_code():
     sens = jw.sensitivity(jw.SimplestWalker(0.009), guess=[0.6, -0.1, 0.5], throw=False)
     assert sens.gait.result != jw.RESULTS.successful
     assert np.isnan(float(sens.value)) and np.isnan(float(sens.gradient.slope))
+
+
+def test_reverse_mode_equals_forward_mode_equals_sensitivity(
+    gbt, gbt_gait, gbt_speed_sensitivity
+):
+    # `find_gait` outputs are differentiable in the model by the implicit rule of
+    # `gait_point` (a custom JVP whose tangent map is linear, so JAX transposes it):
+    # jax.grad (reverse), jax.jacfwd (forward) and `sensitivity` must agree to
+    # round-off (one set of Jacobians, three contractions).
+    model = jw._gait.canonical_model(gbt)
+
+    def speed(m):
+        return jw.find_gait(m, guess=gbt_gait, throw=False).speed
+
+    with jax.enable_x64(True):
+        rev = jax.grad(speed)(model)
+        fwd = jax.jacfwd(speed)(model)
+    for name in FIELDS:
+        s = float(getattr(gbt_speed_sensitivity.gradient, name))
+        for other in (rev, fwd):
+            assert abs(float(getattr(other, name)) - s) <= 1e-12 * (1 + abs(s)), name

@@ -26,14 +26,14 @@ def garcia_branch():
 def test_sweep_returns_every_point_with_a_code(gbt_sweep):
     s = gbt_sweep
     assert s.shape == (5, 2)
-    codes = np.asarray(s.gait.result._value)
     ok = s.ok
     assert ok[:3].all()
     # Never NaN with success, always NaN with failure.
     assert np.isfinite(np.asarray(s.gait.speed)[ok]).all()
     assert np.isnan(np.asarray(s.gait.speed)[~ok]).all()
-    assert (codes[3] == int(jw.RESULTS.foot_below_ground_at_knee_lock._value)).all()
-    assert (codes[4] == int(jw.RESULTS.invalid_parameters._value)).all()
+    below = s.gait.result == jw.RESULTS.foot_below_ground_at_knee_lock
+    assert np.asarray(below)[3].all()
+    assert np.asarray(s.gait.result == jw.RESULTS.invalid_parameters)[4].all()
     msgs = np.asarray(s.messages()).reshape(5, 2)
     assert all(
         "foot_radius" in m and "thigh_length + shank_length" in m for m in msgs[4]

@@ -39,15 +39,15 @@ def test_compass_and_simplest_reject_unphysical_fields():
 
 def test_traced_invalid_parameters_become_a_result_code():
     # Inside vmap the rules cannot raise; the point gets RESULTS.invalid_parameters
-    # (or a fall), never a silent success, and the valid point is unaffected.
+    # (whatever else failed: a broken rule is the first thing to report), never a
+    # silent success, and the valid point is unaffected.
     def solve(mass):
         model = jw.CompassWalker(leg_mass=mass)
         return jw.find_gait(model, throw=False)
 
     gaits = jax.vmap(solve)(jnp.array([0.5, -0.5]))
-    codes = np.asarray(gaits.result._value)
-    assert codes[0] == 0
-    assert codes[1] != 0
+    assert bool(gaits.ok[0])
+    assert bool((gaits.result == jw.RESULTS.invalid_parameters)[1])
     assert np.isnan(float(gaits.speed[1])) and np.isfinite(float(gaits.speed[0]))
 
 

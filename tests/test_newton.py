@@ -1,0 +1,84 @@
+"""`jaxwalk.DampedNewton` on problems with known roots: where plain Newton
+diverges or steps into an undefined region, the line search recovers; the aux and
+Jacobian it returns belong to the returned point."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optimistix as optx
+
+import jaxwalk as jw
+
+
+def _solve(fn, y0, solver, max_steps=60):
+    return optx.root_find(
+        fn, solver, jnp.asarray(y0), has_aux=True, max_steps=max_steps, throw=False
+    )
+
+
+def test_line_search_rescues_newton_on_arctan():
+    # arctan's Newton iteration diverges from |y0| > 1.3917 (x_{k+1} = x_k -
+    # (1 + x_k²) arctan x_k overshoots further each time); the root is 0.
+    def fn(y, args):
+        return jnp.arctan(y), None
+
+    with jax.enable_x64(True):
+        plain = _solve(fn, [2.0], optx.Newton(rtol=1e-12, atol=1e-12))
+        damped = _solve(fn, [2.0], jw.DampedNewton(rtol=1e-12, atol=1e-12))
+    assert plain.result != optx.RESULTS.successful or not np.isfinite(plain.value[0])
+    assert damped.result == optx.RESULTS.successful
+    assert abs(float(damped.value[0])) < 1e-12
+    assert int(damped.stats["backtracks"]) > 0
+
+
+def test_undefined_trial_points_are_rejected():
+    # log(y) = 1 from y0 = 10: the full Newton step lands at y = -3.03, where the
+    # residual is NaN; the step is halved until it is defined and decreases |f|.
+    def fn(y, args):
+        return jnp.log(y) - 1.0, None
+
+    with jax.enable_x64(True):
+        plain = _solve(fn, [10.0], optx.Newton(rtol=1e-12, atol=1e-12))
+        damped = _solve(fn, [10.0], jw.DampedNewton(rtol=1e-12, atol=1e-12))
+    assert not np.isfinite(float(plain.value[0]))
+    assert damped.result == optx.RESULTS.successful
+    assert abs(float(damped.value[0]) - np.e) < 1e-11
+
+
+def test_aux_and_jacobian_are_at_the_returned_point():
+    def fn(y, args):
+        f = jnp.stack([y[0] ** 2 - 2.0, y[0] * y[1] - 1.0])
+        return f, {"f": f, "y": y}
+
+    with jax.enable_x64(True):
+        sol = _solve(fn, [1.0, 1.0], jw.DampedNewton(rtol=1e-13, atol=1e-13))
+        jac = jax.jacfwd(lambda y: fn(y, None)[0])(sol.value)
+    assert sol.result == optx.RESULTS.successful
+    np.testing.assert_allclose(sol.value, [np.sqrt(2), 1 / np.sqrt(2)], rtol=1e-12)
+    np.testing.assert_array_equal(sol.aux["y"], sol.value)
+    np.testing.assert_allclose(sol.aux["f"], fn(sol.value, None)[0], atol=1e-15)
+    np.testing.assert_allclose(sol.stats["jacobian"], jac, rtol=1e-14)
+
+
+def test_no_root_is_a_failure_code_not_nan():
+    # y² + 1 has no real root: the line search stalls (nonlinear_divergence) or
+    # runs out of steps; either way a code, under vmap too.
+    def fn(y, args):
+        return y**2 + 1.0 + args, None
+
+    def solve(shift):
+        return optx.root_find(
+            fn,
+            jw.DampedNewton(rtol=1e-10, atol=1e-10),
+            jnp.asarray([0.5]),
+            args=shift,
+            has_aux=True,
+            max_steps=40,
+            throw=False,
+        )
+
+    with jax.enable_x64(True):
+        sols = jax.vmap(solve)(jnp.asarray([0.0, -2.0]))
+    codes = np.asarray(sols.result._value)
+    assert codes[0] != 0 and codes[1] == 0
+    assert abs(float(sols.value[1, 0]) - 1.0) < 1e-9
