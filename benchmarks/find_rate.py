@@ -7,8 +7,9 @@ parameter rule are redrawn) and starts (the default guess; on half of them each
 entry scaled by U(0.9, 1.1)). For each walker it runs, from the same start:
 
 - jaxwalk as it is (`DampedNewton`, the plausibility limit on);
-- jaxwalk "before": `optimistix.Newton` without the limit (`max_contact_angle = π/2`),
-  which is what `find_gait` did before;
+- jaxwalk "before": the results of an earlier jaxwalk on the same draws, recorded
+  with `--record FILE` by running this script against that version, given with
+  `--before FILE` (each recorded gait is re-verified by today's checks);
 - the independent SciPy baseline (`scipy_baseline.find_gait`: `root(hybr)`, Powell's
   globalised dogleg), whose state jaxwalk then verifies (`find_gait` from it).
 
@@ -23,6 +24,7 @@ import argparse
 import collections
 import dataclasses
 import importlib.util
+import json
 import math
 import sys
 import time
@@ -33,7 +35,6 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 import numpy as np  # noqa: E402
-import optimistix as optx  # noqa: E402
 
 import jaxwalk as jw  # noqa: E402
 
@@ -70,18 +71,36 @@ def draw(rng, base):
         return model, start
 
 
+def record(args):
+    """Solve every draw with this version's `find_gait` (no other keyword) and write
+    `[ok, state, seconds]` per walker as JSON: the "before" side of a comparison."""
+    rng = np.random.default_rng(args.seed)
+    base = jw.presets.gb_female()
+    rows = []
+    for _ in range(args.n):
+        model, start = draw(rng, base)
+        t0 = time.perf_counter()
+        g = jw.find_gait(model, start, throw=False)
+        ok = bool(g.result == jw.RESULTS.successful)
+        rows.append([ok, np.asarray(g.state).tolist(), time.perf_counter() - t0])
+    Path(args.record).write_text(json.dumps(rows))
+    print(f"recorded {sum(r[0] for r in rows)} verified of {args.n}")
+    return 0
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--n", type=int, default=600)
     p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--record", metavar="FILE", help="only solve; write the outcomes")
+    p.add_argument("--before", metavar="FILE", help="outcomes of an earlier version")
     args = p.parse_args(argv)
+    if args.record:
+        return record(args)
     sb = _baseline()
     rng = np.random.default_rng(args.seed)
     base = jw.presets.gb_female()
-    before = dict(
-        root_finder=optx.Newton(rtol=1e-10, atol=1e-10),
-        integrator=jw.Integrator(max_contact_angle=math.pi / 2),
-    )
+    earlier = json.loads(Path(args.before).read_text()) if args.before else None
     limit = jw.Integrator().max_contact_angle
     counts = collections.Counter()
     outcomes = collections.Counter()
@@ -93,10 +112,11 @@ def main(argv=None):
         now = jw.find_gait(model, start, throw=False)
         now.speed.block_until_ready()
         times["now"].append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        old = jw.find_gait(model, start, throw=False, **before)
-        old.speed.block_until_ready()
-        times["before"].append(time.perf_counter() - t0)
+        if earlier is not None:
+            ok_old, old_state, old_time = earlier[i]
+            times["before"].append(old_time)
+        else:
+            ok_old, old_state = False, None
         params = sb.params_from_model(model)
         t0 = time.perf_counter()
         try:
@@ -104,19 +124,24 @@ def main(argv=None):
         except Exception:  # noqa: BLE001 (a failed SciPy run is no evidence)
             ref = None
         times["scipy"].append(time.perf_counter() - t0)
-        ok_now, ok_old = bool(now.ok), bool(old.ok)
+        ok_now = bool(now.ok)
         ok_ref = False
         if ref is not None and ref.success:
             ok_ref = bool(jw.find_gait(model, ref.state, throw=False).ok)
-        old_plausible = ok_old and bool(jw.find_gait(model, old.state, throw=False).ok)
+        old_gait = jw.find_gait(model, old_state, throw=False) if ok_old else None
+        old_plausible = ok_old and bool(old_gait.ok)
         exists = ok_now or old_plausible or ok_ref
         counts["exists"] += exists
         counts["found"] += ok_now
         counts["found before"] += old_plausible
         counts["verified before"] += ok_old
-        counts["implausible before"] += ok_old and float(old.foot_arc) > limit
         if ok_old:
-            arcs.append(float(old.foot_arc))
+            lax = jw.Integrator(max_contact_angle=math.pi / 2)
+            arc = float(
+                jw.find_gait(model, old_state, throw=False, integrator=lax).foot_arc
+            )
+            counts["implausible before"] += arc > limit
+            arcs.append(arc)
         counts["scipy found (verified by jaxwalk)"] += ok_ref
         if exists and not ok_now:
             missed.append((i, jw.RESULTS[now.result][:60]))

@@ -4,7 +4,7 @@ period-1 branch with its stability."""
 import equinox as eqx
 import numpy as np
 
-from ._config import float64
+from ._config import entry_point
 from ._hybrid import Integrator
 from ._sweep import Sweep, sweep
 from ._walk import Walk, walk
@@ -59,7 +59,7 @@ class Bifurcation(eqx.Module):
         return "\n".join(lines)
 
 
-@float64
+@entry_point
 def bifurcation(
     model,
     parameter: str,

@@ -42,6 +42,8 @@ import jax.tree_util as jtu
 import jaxlib
 import numpy as np
 
+from ._config import errors_as_nan
+
 __all__ = ["cache_dir", "cache_enabled", "cache_entries", "cached", "clear_cache"]
 
 #: Bump when the file layout changes: older files are then misses, not errors.
@@ -108,21 +110,6 @@ def _machine():
     )
 
 
-@contextlib.contextmanager
-def _errors_as_nan():
-    # equinox reads EQX_ON_ERROR once, at import, into this module attribute, and
-    # has no public switch; it is read again whenever a check is traced, so setting
-    # it for the duration of one trace changes only the program being stored.
-    from equinox import _errors
-
-    old = getattr(_errors, "EQX_ON_ERROR", "raise")
-    _errors.EQX_ON_ERROR = "nan"
-    try:
-        yield
-    finally:
-        _errors.EQX_ON_ERROR = old
-
-
 #: In-process executables, by the call's structure (see `cached`).
 _MEMORY: dict = {}
 #: What the cache did in this process (for `jaxwalk cache info` and the tests).
@@ -153,7 +140,7 @@ def _compile(fn, static, in_tree, avals):
         )
         return jtu.tree_leaves(out)
 
-    with _errors_as_nan():
+    with errors_as_nan():
         lowered = jax.jit(flat).lower(*avals)
     return lowered.compile(), shapes["out"]
 
@@ -254,8 +241,11 @@ def _lookup(name, fn, static, in_tree, avals, key):
         COUNTS["compiled"] += 1
         try:
             _store(path, compiled, out_shapes)
-        except OSError:
-            pass  # a read-only or full disk costs speed, never the answer
+        except Exception:  # noqa: BLE001
+            # A read-only or full disk, or a program that cannot be serialised (a
+            # host callback traced in by a caller's own jit): it costs the next
+            # process speed, never this one its answer.
+            pass
         entry = _Entry(compiled, jtu.tree_structure(_skeleton(out_shapes)))
     with _LOCK:
         _MEMORY[key] = entry

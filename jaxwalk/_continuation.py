@@ -16,7 +16,7 @@ import numpy as np
 import optimistix as optx
 
 from ._axes import DERIVED, SetField
-from ._config import float64
+from ._config import entry_point
 from ._gait import Gait, _verify, canonical_model, find_gait
 from ._hybrid import Integrator
 from ._results import is_successful
@@ -167,7 +167,7 @@ def _resolve(model, parameter):
     )
 
 
-@float64
+@entry_point
 def continuation(
     model,
     parameter: str,
@@ -330,7 +330,7 @@ def _locate(model, args, tol, integrator, kind, key, y, t, ev, y_end, index):
     )
 
 
-@float64
+@entry_point
 def switch_branch(
     branch: Branch,
     point: BranchPoint,

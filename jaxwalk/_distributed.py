@@ -4,7 +4,7 @@ gets the whole table."""
 import numpy as np
 
 from ._axes import as_axis
-from ._config import float64
+from ._config import entry_point
 from ._gait import canonical_model
 from ._results import code
 from ._sweep import sweep
@@ -12,7 +12,7 @@ from ._sweep import sweep
 __all__ = ["sweep_across_processes"]
 
 
-@float64
+@entry_point
 def sweep_across_processes(model, *axes, **kwargs):
     """`sweep` split over the processes of a `jax.distributed` job, gathered.
 

@@ -9,7 +9,7 @@ import numpy as np
 import optimistix as optx
 
 from ._cache import cached
-from ._config import float64
+from ._config import entry_point
 from ._hybrid import Integrator, StepRecord, ground_reaction, section_to_state
 from ._models._abstract import AbstractWalker
 from ._models._validate import rules_ok
@@ -54,6 +54,9 @@ class Gait(eqx.Module):
     - `foot_arc`: the largest angle between the stance leg and the slope normal
       over the period, rad: the walker rolls on `± foot_arc` of its foot circle.
       `min_hip_height`: the lowest hip height above the slope, m.
+    - `strategy`: which attempt found it (0: Newton from the guess, 1: homotopy
+      from the anchor walker; see `find_gait`); `strides`: stride maps evaluated
+      by the solve (each `P^k` with its Jacobian).
     - `residual`: `max |P^k(x) - x|`. `steps`: the per-step `StepRecord`s, `(k, ...)`.
     - `result`: `RESULTS.successful` for a verified gait; otherwise why not. Float
       fields of a failed gait are NaN.
@@ -71,6 +74,8 @@ class Gait(eqx.Module):
     stable: jax.Array
     foot_arc: jax.Array
     min_hip_height: jax.Array
+    strategy: jax.Array
+    strides: jax.Array
     residual: jax.Array
     energy_error: jax.Array
     steps: StepRecord
@@ -249,6 +254,26 @@ def _values(model, records):
     return jnp.stack([out[name] for name in FIRST_ORDER])
 
 
+#: Step outcomes after which the step did end in a heel strike (its section is a
+#: smooth function of the start), although it may break a physical check.
+_ENDED = (
+    RESULTS.successful,
+    RESULTS.scuffing,
+    RESULTS.foot_below_ground_at_knee_lock,
+    RESULTS.stance_foot_lifts,
+    RESULTS.backward_step,
+    RESULTS.lies_down,
+)
+
+
+def _stride_ended(result):
+    ended = jnp.zeros(jnp.shape(result == RESULTS.successful), bool)
+    for r in _ENDED:
+        ended = ended | (result == r)
+    return ended
+
+
+@eqx.filter_jit
 def newton(model, x0, period, tol, max_steps, integrator, root_finder=None):
     """Solve `P^k(x) = x` from `x0`: `(x, ∂P/∂x, (P^k(x), records), result)`, all at
     the returned `x`, with `result` an optimistix result.
@@ -262,11 +287,14 @@ def newton(model, x0, period, tol, max_steps, integrator, root_finder=None):
 
     def residual_fn(x, model_):
         xk, records = stride_power(model_, x, period, integrator)
-        # A stride that fails (falls, scuffs, ...) has no residual: the stand-in
-        # makes the line search reject it, and a "fixed point" of a failed stride
-        # (the section a fall happens to end in) can never be converged on.
-        ok = jnp.all(records.result == RESULTS.successful)
-        return _finite(jnp.where(ok, xk - x, jnp.nan)), (xk, records)
+        # A stride with no real end (the walker fell, never struck, or the solver
+        # failed) has no residual: the stand-in makes the solver reject the point,
+        # so the section a fall happens to stop in is never converged on. A stride
+        # that ends but breaks a physical check (foot below ground, scuffing, ...)
+        # keeps its residual, a smooth function of `x` that leads Newton through
+        # such regions to the gait; the verification judges the end point.
+        ended = jnp.all(_stride_ended(records.result))
+        return _finite(jnp.where(ended, xk - x, jnp.nan)), (xk, records)
 
     solver = DampedNewton(rtol=tol, atol=tol) if root_finder is None else root_finder
     sol = optx.root_find(
@@ -287,7 +315,103 @@ def newton(model, x0, period, tol, max_steps, integrator, root_finder=None):
             has_aux=True,
         )(x)
         jac = jac - jnp.eye(x.shape[0])
-    return x, jac + jnp.eye(x.shape[0]), aux, sol.result
+    return x, jac + jnp.eye(x.shape[0]), aux, sol.result, sol.stats["num_steps"]
+
+
+#: `strategy=` of `find_gait`: which attempts run, in order, until one verifies.
+STRATEGIES = {
+    "auto": (True, True),  # Newton from the guess, then homotopy from the anchor
+    "newton": (True, False),
+    "homotopy": (False, True),
+}
+#: Homotopy stages: the walker moves from its class's anchor walker to the asked
+#: one along a straight line in parameter space, in this many equal steps, each
+#: Newton solve starting from the previous stage's gait.
+HOMOTOPY_STAGES = 4
+
+
+def _lerp(a, b, s):
+    return jtu.tree_map(lambda u, v: u + s * (v - u), a, b)
+
+
+def find_fixed_point(
+    model, x0, period, tol, max_steps, integrator, root_finder=None, strategy="auto"
+):
+    """`newton` with fallbacks: `(x, ∂P/∂x, (P^k(x), records), result, strategy
+    used (0 guess, 1 homotopy), strides evaluated)`.
+
+    Attempt 0 is Newton from `x0`. If its end point is not a verified gait and the
+    model has an anchor (`AbstractWalker.anchor`: a walker of its class with a
+    known gait), the homotopy runs: stage `k = 0 .. HOMOTOPY_STAGES` solves the
+    walker `anchor + k/K (model - anchor)` from the previous stage's state, and
+    stops at the first stage that does not converge. All attempts are one
+    `lax.while_loop` around one Newton solve, so the program traces Newton once and
+    an attempt that succeeds first costs nothing more (under `vmap`, the batch
+    runs as many attempts as its hardest member).
+    """
+    direct, homotopy = STRATEGIES[strategy]
+    anchor = model.anchor() if period == 1 else None
+    if anchor is None:
+        homotopy = False
+    if not homotopy:
+        x, jac, aux, result, strides = newton(
+            model, x0, period, tol, max_steps, integrator, root_finder
+        )
+        return x, jac, aux, result, jnp.asarray(0), strides
+    anchor_model, anchor_x = anchor
+    anchor_model = canonical_model(anchor_model)
+    anchor_x = jnp.asarray(anchor_x, x0.dtype)
+    last = 1 + HOMOTOPY_STAGES  # attempt index of the final homotopy stage
+    first = 0 if direct else 1
+
+    def attempt(i, start):
+        s = jnp.clip((i - 1) / HOMOTOPY_STAGES, 0.0, 1.0)
+        m = jtu.tree_map(
+            lambda a, b: jnp.where(i == 0, a, b), model, _lerp(anchor_model, model, s)
+        )
+        return newton(m, start, period, tol, max_steps, integrator, root_finder)
+
+    def verified(out):
+        x, _, (xk, records), result, _ = out
+        code, _ = _verify(model, x, records, jnp.max(jnp.abs(xk - x)), tol, period)
+        converged = RESULTS.promote(result) == RESULTS.successful
+        return converged & (code == RESULTS.successful)
+
+    def where(pred, a, b):
+        return jtu.tree_map(lambda u, v: jnp.where(pred, u, v), a, b)
+
+    # The outputs' structure, for the loop carry (a cached trace of `newton`).
+    shapes = jax.eval_shape(attempt, jnp.asarray(first), x0)
+    blank = jtu.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), shapes)
+
+    def body(carry):
+        i, start, best, first_out, found, stop, strides, used = carry
+        out = attempt(i, jnp.where(i == 1, anchor_x, start))
+        ok = ((i == 0) | (i == last)) & verified(out)
+        converged = RESULTS.promote(out[3]) == RESULTS.successful
+        first_out = where(i == first, out, first_out)
+        best = where(ok, out, best)
+        used = jnp.where(ok, jnp.where(i == 0, 0, 1), used)
+        # After the direct attempt the homotopy starts from the anchor; a stage
+        # that does not converge ends it.
+        stop = ok | ((i >= 1) & ~converged) | (i >= last)
+        return i + 1, out[0], best, first_out, found | ok, stop, strides + out[4], used
+
+    init = (
+        jnp.asarray(first),
+        x0,
+        blank,
+        blank,
+        jnp.asarray(False),
+        jnp.asarray(False),
+        jnp.asarray(0),
+        jnp.asarray(0),
+    )
+    _, _, best, first_out, found, _, strides, used = jax.lax.while_loop(
+        lambda c: ~c[5], body, init
+    )
+    x, jac, aux, result, _ = where(found, best, first_out)
+    return x, jac, aux, result, used, strides
 
 
 def _split(model):
@@ -308,7 +432,17 @@ def _flat_tangent(model, t_model):
 
 
 @eqx.filter_custom_jvp
-def gait_point(model, x0, *, period, tol, max_steps, integrator, root_finder=None):
+def gait_point(
+    model,
+    x0,
+    *,
+    period,
+    tol,
+    max_steps,
+    integrator,
+    root_finder=None,
+    fallback="auto",
+):
     """The fixed point `x*` of `P^k` from `x0`, the first-order outputs there and the
     evaluation of the stride at `x*`: `(x*, values (5,), (∂P/∂x, P^k(x*), records,
     optimistix result))`.
@@ -320,19 +454,29 @@ def gait_point(model, x0, *, period, tol, max_steps, integrator, root_finder=Non
     values, so the tangent map is a matrix product and a 3 × 3 solve: linear, hence
     transposable, so `jax.grad` works too. `x0` carries no derivative.
     """
-    x, jac, (xk, records), result = newton(
-        model, x0, period, tol, max_steps, integrator, root_finder
+    x, jac, (xk, records), result, strategy, strides = find_fixed_point(
+        model, x0, period, tol, max_steps, integrator, root_finder, fallback
     )
-    return x, _values(model, records), (jac, xk, records, result)
+    return x, _values(model, records), (jac, xk, records, result, strategy, strides)
 
 
 @gait_point.def_jvp
 def _gait_point_jvp(
-    primals, tangents, *, period, tol, max_steps, integrator, root_finder=None
+    primals,
+    tangents,
+    *,
+    period,
+    tol,
+    max_steps,
+    integrator,
+    root_finder=None,
+    fallback="auto",
 ):
     model, x0 = primals
     t_model, _ = tangents
-    x, _, _, result = newton(model, x0, period, tol, max_steps, integrator, root_finder)
+    x, _, _, result, strategy, strides = find_fixed_point(
+        model, x0, period, tol, max_steps, integrator, root_finder, fallback
+    )
     flat, rebuild = _split(model)
     n = x.shape[0]
 
@@ -345,7 +489,7 @@ def _gait_point_jvp(
         jnp.concatenate([x, flat])
     )
     px, pp = jp[:, :n], jp[:, n:]
-    aux = (px, xk, records, result)
+    aux = (px, xk, records, result, strategy, strides)
     dp = _flat_tangent(model, t_model)
     dx = jnp.linalg.solve(jnp.eye(n) - px, pp @ dp)
     dv = jv[:, :n] @ dx + jv[:, n:] @ dp
@@ -393,6 +537,7 @@ def gait_at(
     max_steps,
     integrator,
     root_finder=None,
+    strategy="auto",
     *,
     radius_tangent=True,
 ):
@@ -402,7 +547,7 @@ def gait_at(
     `spectral_radius` too when `radius_tangent` (the rule costs a second-order pass
     to compile, so callers that never differentiate it turn it off). `multipliers`
     carry no derivative (differentiate `spectral_radius`)."""
-    x, values, (jac, xk, records, newton_result) = gait_point(
+    x, values, (jac, xk, records, newton_result, used, strides) = gait_point(
         model,
         x0,
         period=period,
@@ -410,6 +555,7 @@ def gait_at(
         max_steps=max_steps,
         integrator=integrator,
         root_finder=root_finder,
+        fallback=strategy,
     )
     residual = jnp.max(jnp.abs(xk - x))
     multipliers = jnp.linalg.eigvals(jax.lax.stop_gradient(jac))
@@ -443,6 +589,8 @@ def gait_at(
         stable=good & (radius < 1),
         foot_arc=nan(jnp.max(records.contact_angle)),
         min_hip_height=nan(jnp.min(records.min_hip_height)),
+        strategy=used,
+        strides=strides,
         residual=residual,
         energy_error=energy_error,
         steps=records,
@@ -452,11 +600,13 @@ def gait_at(
 
 @cached("gait")
 @eqx.filter_jit
-def _solve(model, x0, period, tol, max_steps, integrator, root_finder=None):
-    return gait_at(model, x0, period, tol, max_steps, integrator, root_finder)
+def _solve(
+    model, x0, period, tol, max_steps, integrator, root_finder=None, strategy="auto"
+):
+    return gait_at(model, x0, period, tol, max_steps, integrator, root_finder, strategy)
 
 
-@float64
+@entry_point
 def find_gait(
     model,
     guess=None,
@@ -466,6 +616,7 @@ def find_gait(
     max_steps: int = 40,
     integrator: Integrator = Integrator(),
     root_finder: optx.AbstractRootFinder | None = None,
+    strategy: str = "auto",
     throw: bool = True,
 ) -> Gait:
     """Solve `x = P^k(x)` for a periodic gait with optimistix Newton.
@@ -484,6 +635,11 @@ def find_gait(
       `jaxwalk.DampedNewton(rtol=tol, atol=tol)` (Newton with a backtracking line
       search that also rejects failed strides). With another root finder `tol`
       still sets the verification threshold.
+    - `strategy`: `"auto"` (Newton from the guess; if that ends in no verified
+      gait, homotopy from the model class's anchor walker, see
+      `AbstractWalker.anchor`), `"newton"` (the guess only) or `"homotopy"`. The
+      gait's `strategy` field says which attempt found it, `strides` how many
+      stride maps the solve evaluated.
     - `throw`: raise if no verified gait is found; with `throw=False` (for `vmap`) the
       failure is in `Gait.result` and the gait's float fields are NaN.
 
@@ -493,7 +649,11 @@ def find_gait(
     failure's message if `throw=True` and no verified gait was found.
     """
     model, x0, args = prepare(model, guess, period, tol, max_steps, integrator)
-    gait = _solve(model, x0, *args, root_finder)
+    if strategy not in STRATEGIES:
+        raise ValueError(
+            f"unknown strategy {strategy!r}; choose one of {', '.join(STRATEGIES)}"
+        )
+    gait = _solve(model, x0, *args, root_finder, strategy)
     if throw:
         gait = _raise_if_failed(gait)
     return gait

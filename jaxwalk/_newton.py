@@ -10,12 +10,14 @@ events):
   solution's `aux` and `stats["jacobian"]` are those *at the returned point*, so a
   caller needs no extra evaluation there (the Floquet multipliers of a gait come
   from that Jacobian).
-- A backtracking line search on the residual's 2-norm (sufficient decrease,
-  Armijo's rule with `c = 1e-4`): a trial point whose residual is not finite, or
-  is the caller's large stand-in for a failed evaluation, is rejected like any
-  other, and the step is halved. A full Newton step that decreases the residual
-  is always taken first, so where plain Newton converges monotonically this is
-  plain Newton, at the same cost.
+- Globalised by a trust region with Powell's dogleg step (as MINPACK's `hybrj`,
+  with the exact Jacobian instead of Broyden updates): a trial point whose
+  residual is not finite, or is the caller's large stand-in for a failed
+  evaluation, is rejected like any other and the region shrinks. The first
+  region is large, so where plain Newton converges this is plain Newton, at the
+  same cost. (A backtracking line search along the Newton direction was tried
+  first: on benchmarks/find_rate.py it found 85 % of the gaits that exist, the
+  dogleg more; see docs/reliability.md.)
 - Termination on the Newton step at the accepted point: stop when the next step
   `|J⁻¹ f|` is below `atol + rtol |y|` in the max norm (the estimated error of
   the returned point), not after taking it.
@@ -30,7 +32,8 @@ import optimistix as optx
 
 __all__ = ["DampedNewton"]
 
-#: Armijo's sufficient-decrease constant (Nocedal & Wright, Sec. 3.1: 1e-4).
+#: Accept a step whose actual decrease of |f|² is at least this fraction of the
+#: decrease the linear model predicts (Nocedal & Wright, Algorithm 4.1: η ∈ [0, ¼)).
 _ARMIJO = 1e-4
 
 
@@ -39,36 +42,68 @@ class _State(eqx.Module):
     f: jax.Array  # residual there
     jac: jax.Array  # its Jacobian
     aux: Any  # the function's auxiliary output there
-    step: jax.Array  # Newton step from `y` (full length)
+    newton: jax.Array  # full Newton step from `y`
     trial: jax.Array  # next point to evaluate
-    alpha: jax.Array  # step length of `trial` along `step`
+    predicted: jax.Array  # decrease of |f|² the linear model predicts at `trial`
+    radius: jax.Array  # trust-region radius (2-norm of the step)
     first: jax.Array
     done: jax.Array
     result: optx.RESULTS
-    backtracks: jax.Array
+    rejected: jax.Array
 
 
-def _norm(f):
-    return jnp.sqrt(jnp.sum(f * f))
+def _sq(f):
+    return jnp.sum(f * f)
+
+
+def _dogleg(jac, f, newton, radius):
+    """Powell's dogleg step for `min |f + J p|` with `|p| <= radius`."""
+    n_norm = jnp.sqrt(_sq(newton))
+    grad = jac.T @ f
+    jg = jac @ grad
+    t = _sq(grad) / jnp.maximum(_sq(jg), jnp.finfo(f.dtype).tiny)
+    cauchy = -t * grad
+    c_norm = jnp.sqrt(_sq(cauchy))
+    # Along the dogleg from the Cauchy point to the Newton point: |c + τ d| = radius.
+    d = newton - cauchy
+    a, b, c = _sq(d), 2.0 * jnp.dot(cauchy, d), _sq(cauchy) - radius**2
+    tau = (-b + jnp.sqrt(jnp.maximum(b * b - 4 * a * c, 0.0))) / jnp.maximum(
+        2 * a, jnp.finfo(f.dtype).tiny
+    )
+    bent = cauchy + jnp.clip(tau, 0.0, 1.0) * d
+    steepest = (
+        -radius * grad / jnp.maximum(jnp.sqrt(_sq(grad)), jnp.finfo(f.dtype).tiny)
+    )
+    inside = jnp.isfinite(n_norm) & (n_norm <= radius)
+    return jnp.where(inside, newton, jnp.where(c_norm >= radius, steepest, bent))
 
 
 class DampedNewton(optx.AbstractRootFinder):
-    """Newton's method with a backtracking line search, for `y` a 1-D array.
+    """Newton's method in a trust region (Powell's dogleg), for `y` a 1-D array.
+
+    A full Newton step is taken whenever it lies in the trust region and the
+    residual falls as the linear model predicts; otherwise the step bends towards
+    steepest descent of `|f|²` and the region shrinks. A trial point whose residual
+    is not finite (or is a caller's large stand-in for a failed evaluation) is
+    rejected like any other.
 
     - `rtol`, `atol`: stop when the Newton step at the accepted point is below
       `atol + rtol * |y|` in `norm` (default `optimistix.max_norm`).
-    - `min_step`: give up (`RESULTS.nonlinear_divergence`) when backtracking has
-      halved the step below this fraction of the Newton step.
+    - `initial_radius`: the first trust radius, relative to `1 + |y0|` (2-norm).
+      The default 100 lets plain Newton run unhindered where it converges.
+    - `min_radius`: give up (`RESULTS.nonlinear_divergence`) when the region has
+      shrunk below this (relative to `1 + |y|`).
 
     The final `Solution.aux` is the auxiliary output at `Solution.value`, and
-    `Solution.stats` holds `"jacobian"` (there) and `"backtracks"` (rejected
-    trial points over the solve).
+    `Solution.stats` holds `"jacobian"` (there) and `"rejected"` (rejected trial
+    points over the solve).
     """
 
     rtol: float
     atol: float
     norm: Any = optx.max_norm
-    min_step: float = 1.0 / 64
+    initial_radius: float = 100.0
+    min_radius: float = 1e-9
 
     def init(self, fn, y, args, options, f_struct, aux_struct, tags):
         if jnp.ndim(y) != 1:
@@ -82,13 +117,14 @@ class DampedNewton(optx.AbstractRootFinder):
             f=jnp.full(f_struct.shape, jnp.inf, f_struct.dtype),
             jac=jnp.zeros((n, n), y.dtype),
             aux=zeros_aux,
-            step=jnp.zeros_like(y),
+            newton=jnp.zeros_like(y),
             trial=y,
-            alpha=jnp.asarray(1.0, y.dtype),
+            predicted=jnp.asarray(1.0, y.dtype),
+            radius=self.initial_radius * (1.0 + jnp.sqrt(_sq(y))),
             first=jnp.asarray(True),
             done=jnp.asarray(False),
             result=optx.RESULTS.successful,
-            backtracks=jnp.asarray(0),
+            rejected=jnp.asarray(0),
         )
 
     def step(self, fn, y, args, options, state, tags):
@@ -98,8 +134,24 @@ class DampedNewton(optx.AbstractRootFinder):
 
         jac, (f, aux) = jax.jacfwd(evaluate, has_aux=True)(state.trial)
         finite = jnp.all(jnp.isfinite(f)) & jnp.all(jnp.isfinite(jac))
-        decrease = _norm(f) <= (1.0 - _ARMIJO * state.alpha) * _norm(state.f)
-        accept = state.first | (finite & decrease)
+        actual = _sq(state.f) - _sq(f)
+        ratio = actual / jnp.maximum(state.predicted, jnp.finfo(f.dtype).tiny)
+        accept = state.first | (finite & (ratio > _ARMIJO))
+        # Trust-region update (Nocedal & Wright, Algorithm 4.1).
+        length = jnp.sqrt(_sq(state.trial - state.y))
+        radius = jnp.where(
+            state.first,
+            state.radius,
+            jnp.where(
+                ~accept | (ratio < 0.25),
+                0.25 * jnp.minimum(length, state.radius),
+                jnp.where(
+                    (ratio > 0.75) & (length >= 0.99 * state.radius),
+                    2.0 * state.radius,
+                    state.radius,
+                ),
+            ),
+        )
 
         def pick(new, old):
             return jax.tree_util.tree_map(
@@ -109,12 +161,12 @@ class DampedNewton(optx.AbstractRootFinder):
         y_acc, f_acc, jac_acc, aux_acc = pick(
             (state.trial, f, jac, aux), (state.y, state.f, state.jac, state.aux)
         )
-        newton_step = -jnp.linalg.solve(jac_acc, f_acc)
-        step = jnp.where(accept, newton_step, state.step)
-        alpha = jnp.where(accept, 1.0, 0.5 * state.alpha)
+        newton = jnp.where(accept, -jnp.linalg.solve(jac_acc, f_acc), state.newton)
+        step = _dogleg(jac_acc, f_acc, newton, radius)
+        predicted = _sq(f_acc) - _sq(f_acc + jac_acc @ step)
         scale = self.atol + self.rtol * jnp.abs(y_acc)
-        converged = accept & finite & (self.norm(step / scale) < 1)
-        stalled = alpha < self.min_step
+        converged = accept & finite & (self.norm(newton / scale) < 1)
+        stalled = radius < self.min_radius * (1.0 + jnp.sqrt(_sq(y_acc)))
         result = optx.RESULTS.where(
             stalled & ~converged, optx.RESULTS.nonlinear_divergence, state.result
         )
@@ -123,13 +175,14 @@ class DampedNewton(optx.AbstractRootFinder):
             f=f_acc,
             jac=jac_acc,
             aux=aux_acc,
-            step=step,
-            trial=y_acc + alpha * step,
-            alpha=alpha,
+            newton=newton,
+            trial=y_acc + step,
+            predicted=predicted,
+            radius=radius,
             first=jnp.asarray(False),
             done=converged | stalled,
             result=result,
-            backtracks=state.backtracks + jnp.where(accept, 0, 1),
+            rejected=state.rejected + jnp.where(accept, 0, 1),
         )
         return y_acc, new_state, aux_acc
 
@@ -140,5 +193,5 @@ class DampedNewton(optx.AbstractRootFinder):
         return (
             state.y,
             state.aux,
-            {"jacobian": state.jac, "backtracks": state.backtracks},
+            {"jacobian": state.jac, "rejected": state.rejected},
         )

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from . import _axes as axes
-from ._config import float64
+from ._config import entry_point
 from ._gait import find_gait
 from ._io import write_text
 from ._presets import gb_female
@@ -286,7 +286,7 @@ def _fmt(v, spec=".3f"):
     return "n/a" if v is None or not np.isfinite(v) else format(v, spec)
 
 
-@float64
+@entry_point
 def reproduce(
     out: str | Path,
     *,

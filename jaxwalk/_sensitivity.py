@@ -8,7 +8,7 @@ import numpy as np
 import optimistix as optx
 
 from ._cache import cached
-from ._config import float64
+from ._config import entry_point
 from ._gait import (
     FIRST_ORDER,
     Gait,
@@ -96,7 +96,15 @@ def gait_outputs(model, x, outputs, period, integrator):
 @cached("sensitivity")
 @eqx.filter_jit
 def _derivative(
-    model, x0, outputs, period, tol, max_steps, integrator, root_finder=None
+    model,
+    x0,
+    outputs,
+    period,
+    tol,
+    max_steps,
+    integrator,
+    root_finder=None,
+    strategy="auto",
 ):
     """`(gradients, values, gait)`: `d output / d field` for each of `outputs` (dicts
     of model-shaped pytrees and scalars) and the `Gait` from `x0`, in one program.
@@ -115,6 +123,7 @@ def _derivative(
             max_steps,
             integrator,
             root_finder,
+            strategy,
             radius_tangent=radius,
         )
         values = {o: getattr(gait, o) for o in outputs}
@@ -124,7 +133,7 @@ def _derivative(
     return grads, values, gait
 
 
-@float64
+@entry_point
 def sensitivity(
     model,
     output: str = "speed",
@@ -135,6 +144,7 @@ def sensitivity(
     max_steps: int = 40,
     integrator: Integrator = Integrator(),
     root_finder: optx.AbstractRootFinder | None = None,
+    strategy: str = "auto",
     throw: bool = True,
 ) -> Sensitivity:
     """Derivative of a gait output with respect to every floating-point model field.
@@ -163,7 +173,7 @@ def sensitivity(
     outputs = ("spectral_radius",) if output == "spectral_radius" else FIRST_ORDER
     # All first-order outputs share one compiled program; the spectral radius (a
     # second derivative of the stride map) has its own.
-    grads, values, gait = _derivative(model, x0, outputs, *args, root_finder)
+    grads, values, gait = _derivative(model, x0, outputs, *args, root_finder, strategy)
     if throw:
         gait = _raise_if_failed(gait)
     ok = gait.result == RESULTS.successful

@@ -6,7 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._cache import cached
-from ._config import float64
+from ._config import entry_point
 from ._gait import as_guess, canonical_model
 from ._hybrid import Integrator, StepRecord, step
 from ._results import RESULTS
@@ -141,7 +141,7 @@ def _simulate(model, x0, steps, samples, integrator):
     )
 
 
-@float64
+@entry_point
 def simulate(
     model,
     state=None,

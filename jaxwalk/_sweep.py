@@ -12,7 +12,7 @@ import numpy as np
 from ._axes import Axis, as_axis
 from ._batch import progress_bar, run_chunked, stack_models, take
 from ._cache import cached
-from ._config import float64
+from ._config import entry_point
 from ._gait import Gait, _solve, as_guess, canonical_model
 from ._hybrid import Integrator
 from ._results import RESULTS, code, from_code, is_successful
@@ -319,7 +319,7 @@ class _Store:
         return take(all_rows, rows)
 
 
-@float64
+@entry_point
 def sweep(
     model,
     *axes: Axis,

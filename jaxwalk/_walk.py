@@ -9,7 +9,7 @@ import numpy as np
 
 from ._batch import progress_bar, run_chunked, stack_models
 from ._cache import cached
-from ._config import float64
+from ._config import entry_point
 from ._gait import as_guess, canonical_model
 from ._hybrid import Integrator, step
 from ._models._abstract import AbstractWalker
@@ -185,7 +185,7 @@ def _batched_models(model):
     return model, next(iter(shapes))[0]
 
 
-@float64
+@entry_point
 def walk(
     model,
     state=None,

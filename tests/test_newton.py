@@ -28,7 +28,7 @@ def test_line_search_rescues_newton_on_arctan():
     assert plain.result != optx.RESULTS.successful or not np.isfinite(plain.value[0])
     assert damped.result == optx.RESULTS.successful
     assert abs(float(damped.value[0])) < 1e-12
-    assert int(damped.stats["backtracks"]) > 0
+    assert int(damped.stats["rejected"]) > 0
 
 
 def test_undefined_trial_points_are_rejected():

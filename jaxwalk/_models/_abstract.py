@@ -145,6 +145,11 @@ class AbstractWalker(eqx.Module):
         """
         return None
 
+    def anchor(self):
+        """A walker of this class with a known period-1 gait, `(walker, section
+        state)`, or `None`: where `find_gait`'s homotopy fallback starts."""
+        return None
+
     def row_weights(self, phase: int):
         """Per-equation body weights `(n_dof, nb)`, or `None` for one Lagrangian.
 

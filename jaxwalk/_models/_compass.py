@@ -107,6 +107,10 @@ class CompassWalker(AbstractWalker):
         # Bhounsule's stable round-foot gait (γ = 0.01), in absolute swing rate.
         return jnp.array([0.19, -0.24, -0.185])
 
+    def anchor(self):
+        # The default (Bhounsule's) walker's stable gait (find_gait, tol 1e-10).
+        return CompassWalker(), (0.1894382834, -0.2390109878, -0.1876139812)
+
     def validation_errors(self):
         return [
             ("hip_mass", self.hip_mass >= 0, "hip_mass >= 0"),

@@ -167,6 +167,12 @@ class KneedWalker(AbstractWalker):
         )
         return (g0 + w * (g1 - g0)) * scale
 
+    def anchor(self):
+        # The GB/T 17245-2004 female walker's period-1 gait (find_gait, tol 1e-10).
+        from .._presets import gb_female
+
+        return gb_female(), (0.7711081033, -2.2973146264, 1.3453405562)
+
     def validation_errors(self):
         lt, ls = self.thigh_length, self.shank_length
         mt, ms = self.thigh_mass, self.shank_mass

@@ -95,6 +95,10 @@ class SimplestWalker(AbstractWalker):
         theta = 0.96 * jnp.cbrt(jnp.abs(self.slope))
         return jnp.stack([theta, -theta, -theta * (1 - jnp.cos(2 * theta))])
 
+    def anchor(self):
+        # Garcia et al.'s (1998) long-period gait at γ = 0.009 (find_gait, 1e-10).
+        return SimplestWalker(0.009), (0.2003109004, -0.1998324729, -0.184009473)
+
     def validation_errors(self):
         s = self.slope
         return [("slope", jnp.abs(s) < jnp.pi / 2, "|slope| < π/2")]
