@@ -148,11 +148,18 @@ def _compile(fn, static, in_tree, avals):
 @functools.cache
 def _bind_lapack():
     # jaxlib binds its LAPACK kernels the first time it lowers a linear-algebra op;
-    # a loaded executable calls them without lowering anything (and crashes if
-    # they are unbound), so lower one small op first (~10 ms, once a process).
-    jax.jit(jax.numpy.linalg.solve).lower(
-        jax.ShapeDtypeStruct((2, 2), np.float32), jax.ShapeDtypeStruct((2,), np.float32)
-    )
+    # a loaded executable calls them without lowering anything (and crashes if they
+    # are unbound). jaxlib's own initialiser does it directly; should it move, lower
+    # one small op instead (0.15-0.35 s, once a process).
+    try:
+        from jax._src.lib import lapack
+
+        lapack._lapack.initialize()
+    except (ImportError, AttributeError):
+        jax.jit(jax.numpy.linalg.solve).lower(
+            jax.ShapeDtypeStruct((2, 2), np.float32),
+            jax.ShapeDtypeStruct((2,), np.float32),
+        )
 
 
 def _load(path):

@@ -81,6 +81,8 @@ def _gait_dict(gait):
         "foot_arc_rad": float(gait.foot_arc),
         "min_hip_height_m": float(gait.min_hip_height),
         "residual": float(gait.residual),
+        "strategy": ["newton", "homotopy"][int(gait.strategy)],
+        "strides": int(gait.strides),
     }
 
 
@@ -127,7 +129,11 @@ def _cmd_gait(args, model):
     import jaxwalk as jw
 
     gait = jw.find_gait(
-        model, _parse_guess(args.guess), period=args.period, throw=False
+        model,
+        _parse_guess(args.guess),
+        period=args.period,
+        strategy=args.strategy,
+        throw=False,
     )
     _write_out(args, {"model": jw.model_to_dict(model), "gait": _gait_dict(gait)})
     if args.json:
@@ -147,6 +153,7 @@ def _cmd_sensitivity(args, model):
         args.output,
         guess=_parse_guess(args.guess),
         period=args.period,
+        strategy=args.strategy,
         throw=False,
     )
     if sens.gait.result != jw.RESULTS.successful:
@@ -445,6 +452,13 @@ def _parser():
     )
     common.add_argument("--guess", metavar="Q1,Q1DOT,Q2DOT")
     common.add_argument("--period", type=int, default=1)
+    common.add_argument(
+        "--strategy",
+        choices=("auto", "newton", "homotopy"),
+        default="auto",
+        help="how find_gait searches: Newton from the guess, then homotopy from "
+        "the anchor walker (auto), or only one of them",
+    )
     common.add_argument("--json", action="store_true", help="machine-readable output")
     common.add_argument(
         "--params", metavar="FILE", help="a .json/.toml parameter file (see load_model)"

@@ -114,6 +114,9 @@ def _summary(g):
         f"({'stable' if bool(g.stable) else 'UNSTABLE'})",
         f"  foot arc used       ±{float(g.foot_arc):.4f} rad, lowest hip "
         f"{float(g.min_hip_height):.4f} m",
+        f"  found by            "
+        f"{'Newton from the guess' if int(g.strategy) == 0 else 'homotopy'} "
+        f"({int(g.strides)} strides)",
         f"  residual            {float(g.residual):.2e}",
     ]
     return "\n".join(lines)
@@ -547,6 +550,8 @@ def gait_at(
     `spectral_radius` too when `radius_tangent` (the rule costs a second-order pass
     to compile, so callers that never differentiate it turn it off). `multipliers`
     carry no derivative (differentiate `spectral_radius`)."""
+    if x0 is None:
+        x0 = jnp.asarray(model.default_guess(), dtype=jnp.float64)
     x, values, (jac, xk, records, newton_result, used, strides) = gait_point(
         model,
         x0,
@@ -665,7 +670,9 @@ def prepare(model, guess, period, tol, max_steps, integrator):
     if not isinstance(period, int | np.integer) or period < 1:
         raise ValueError(f"period must be a positive integer, got {period!r}")
     model = canonical_model(model)
-    x0 = as_guess(model, guess)
+    # No guess: the model's default, computed inside the compiled program (as eager
+    # operations it would cost a dozen tiny compilations in a new process).
+    x0 = None if guess is None else as_guess(model, guess)
     return model, x0, (int(period), float(tol), int(max_steps), integrator)
 
 

@@ -18,7 +18,6 @@ from ._gait import (
     stride_outputs,
 )
 from ._hybrid import Integrator
-from ._results import RESULTS
 from ._stride import stride_power
 
 __all__ = ["OUTPUTS", "Sensitivity", "gait_outputs", "sensitivity"]
@@ -106,8 +105,9 @@ def _derivative(
     root_finder=None,
     strategy="auto",
 ):
-    """`(gradients, values, gait)`: `d output / d field` for each of `outputs` (dicts
-    of model-shaped pytrees and scalars) and the `Gait` from `x0`, in one program.
+    """`(gradients, values, elasticities, gait)`: `d output / d field` for each of
+    `outputs` (dicts of model-shaped pytrees and scalars, NaN without a gait) and the
+    `Gait` from `x0`, in one program.
 
     Forward mode over the fields through `gait_at`'s implicit rule: Newton runs once
     (a primal value), the Jacobian of the stride over `(x, fields)` once, and each
@@ -130,7 +130,16 @@ def _derivative(
         return values, (values, gait)
 
     grads, (values, gait) = jax.jacfwd(f, has_aux=True)(model)
-    return grads, values, gait
+    # NaN where there is no gait (never a number with a failure code), and the
+    # elasticities, here rather than as eager operations after the call.
+    nan = lambda a: jnp.where(gait.ok, a, jnp.nan)  # noqa: E731
+    grads = jtu.tree_map(nan, grads)
+    values = {o: nan(v) for o, v in values.items()}
+    elasticities = {
+        o: jtu.tree_map(lambda g, p, v=values[o]: g * p / v, grads[o], model)
+        for o in outputs
+    }
+    return grads, values, elasticities, gait
 
 
 @entry_point
@@ -173,14 +182,15 @@ def sensitivity(
     outputs = ("spectral_radius",) if output == "spectral_radius" else FIRST_ORDER
     # All first-order outputs share one compiled program; the spectral radius (a
     # second derivative of the stride map) has its own.
-    grads, values, gait = _derivative(model, x0, outputs, *args, root_finder, strategy)
+    grads, values, elasticities, gait = _derivative(
+        model, x0, outputs, *args, root_finder, strategy
+    )
     if throw:
         gait = _raise_if_failed(gait)
-    ok = gait.result == RESULTS.successful
-    nan = lambda a: jnp.where(ok, a, jnp.nan)  # noqa: E731
-    grad = jtu.tree_map(nan, grads[output])
-    value = nan(values[output])
-    elasticity = jtu.tree_map(lambda g, p: g * p / value, grad, model)
     return Sensitivity(
-        output=output, value=value, gradient=grad, elasticity=elasticity, gait=gait
+        output=output,
+        value=values[output],
+        gradient=grads[output],
+        elasticity=elasticities[output],
+        gait=gait,
     )
