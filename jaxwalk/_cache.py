@@ -106,6 +106,8 @@ def _machine():
         jaxlib.__version__,
         jax.default_backend(),
         str(jax.devices()[0].device_kind),
+        jax.device_count(),
+        os.environ.get("XLA_FLAGS", ""),
         cpu,
     )
 

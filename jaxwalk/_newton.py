@@ -32,6 +32,10 @@ import optimistix as optx
 
 __all__ = ["DampedNewton"]
 
+#: A rejected step from a point whose Newton step is below this many tolerances
+#: means the residual is at its noise floor: stop there.
+_NOISE = 100.0
+
 #: Accept a step whose actual decrease of |f|² is at least this fraction of the
 #: decrease the linear model predicts (Nocedal & Wright, Algorithm 4.1: η ∈ [0, ¼)).
 _ARMIJO = 1e-4
@@ -88,7 +92,9 @@ class DampedNewton(optx.AbstractRootFinder):
     rejected like any other.
 
     - `rtol`, `atol`: stop when the Newton step at the accepted point is below
-      `atol + rtol * |y|` in `norm` (default `optimistix.max_norm`).
+      `atol + rtol * |y|` in `norm` (default `optimistix.max_norm`), or below 100
+      times that when the next trial point fails to decrease `|f|` (the noise floor
+      of a residual computed by an ODE solve).
     - `initial_radius`: the first trust radius, relative to `1 + |y0|` (2-norm).
       The default 100 lets plain Newton run unhindered where it converges.
     - `min_radius`: give up (`RESULTS.nonlinear_divergence`) when the region has
@@ -165,7 +171,12 @@ class DampedNewton(optx.AbstractRootFinder):
         step = _dogleg(jac_acc, f_acc, newton, radius)
         predicted = _sq(f_acc) - _sq(f_acc + jac_acc @ step)
         scale = self.atol + self.rtol * jnp.abs(y_acc)
-        converged = accept & finite & (self.norm(newton / scale) < 1)
+        size = self.norm(newton / scale)
+        # At the noise floor of `fn` (an ODE solve is accurate to its tolerance) a
+        # Newton step of a few tolerances cannot decrease |f| as predicted: a
+        # rejected trial from a point whose Newton step is below 100 tolerances
+        # ends the solve there (the caller's verification has the final word).
+        converged = (accept & finite & (size < 1)) | (~accept & (size < _NOISE))
         stalled = radius < self.min_radius * (1.0 + jnp.sqrt(_sq(y_acc)))
         result = optx.RESULTS.where(
             stalled & ~converged, optx.RESULTS.nonlinear_divergence, state.result

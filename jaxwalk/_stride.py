@@ -2,10 +2,8 @@
 
 import equinox as eqx
 import jax
-import jax.numpy as jnp
 
 from ._hybrid import step
-from ._results import RESULTS
 
 __all__ = ["stride_power"]
 
@@ -14,13 +12,9 @@ __all__ = ["stride_power"]
 def stride_power(model, x, period, integrator):
     """`P^k(x)` and the stacked per-step records, shape `(k, ...)`."""
 
-    def body(carry, _):
-        x_, ok = carry
+    def body(x_, _):
         record, _ = step(model, x_, integrator)
-        ok = ok & (record.result == RESULTS.successful)
-        return (record.section, ok), record
+        return record.section, record
 
-    (x_end, _), records = jax.lax.scan(
-        body, (x, jnp.asarray(True)), None, length=period
-    )
+    x_end, records = jax.lax.scan(body, x, None, length=period)
     return x_end, records

@@ -11,7 +11,6 @@ import numpy as np
 
 from ._axes import Axis, as_axis
 from ._batch import progress_bar, run_chunked, stack_models, take
-from ._cache import cached
 from ._config import entry_point
 from ._gait import Gait, _solve, as_guess, canonical_model
 from ._hybrid import Integrator
@@ -178,7 +177,8 @@ class Sweep(eqx.Module):
 
 
 # ------------------------------------------------------------------ batched kernels
-@cached("gait-batch")
+# The batched kernels are not stored: jaxlib 0.10.2 crashed (segfault) serialising
+# the batched spectral-radius gradient, and a sweep amortises its compile anyway.
 @eqx.filter_jit
 def _solve_batch(models, x0s, period, tol, max_steps, integrator):
     return jax.vmap(lambda m, x: _solve(m, x, period, tol, max_steps, integrator))(
@@ -186,7 +186,6 @@ def _solve_batch(models, x0s, period, tol, max_steps, integrator):
     )
 
 
-@cached("sensitivity-batch")
 @eqx.filter_jit
 def _derivative_batch(models, x0s, outputs, period, tol, max_steps, integrator):
     return jax.vmap(

@@ -97,7 +97,8 @@ def test_traced_calls_bypass_the_cache(gbt):
     # Inside jit (here: vmap) the arguments are tracers: the wrapper must hand them
     # to the traced function, not to a stored executable.
     with jax.enable_x64(True):
-        model, x0, args = prepare(gbt, None, 1, 1e-10, 40, jw.Integrator())
+        model, _, args = prepare(gbt, None, 1, 1e-10, 40, jw.Integrator())
+        x0 = jnp.asarray(model.default_guess())
         before = dict(_cache.COUNTS)
         speeds = jax.vmap(lambda s: _solve(model, s, *args).speed)(
             jnp.stack([x0, x0 * (1 + 1e-6)])

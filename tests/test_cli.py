@@ -42,7 +42,10 @@ def test_bad_input_exits_2_with_a_message(capsys, argv, message):
 
 
 def test_no_gait_exits_1_and_suggests_next_steps(capsys):
-    code = main(["gait", "--model", "simplest", "--guess", "0.6,-0.1,0.5"])
+    # Newton only: with the default strategy the homotopy from the anchor walker
+    # (here the same walker) finds the gait whatever the guess.
+    argv = ["--model", "simplest", "--guess", "0.6,-0.1,0.5", "--strategy", "newton"]
+    code = main(["gait", *argv])
     assert code == 1
     err = capsys.readouterr().err
     assert "No verified gait" in err and "--guess" in err
@@ -128,7 +131,14 @@ def test_simulate_command_and_more_error_paths(capsys):
     assert table["step"] == [1, 2, 3] and len(table["speed_m_per_s"]) == 3
     assert main(argv + ["0"]) == 2
     assert "steps must be a positive integer" in capsys.readouterr().err
-    bad_guess = ["--model", "simplest", "--guess", "0.6,-0.1,0.5"]
+    bad_guess = [
+        "--model",
+        "simplest",
+        "--guess",
+        "0.6,-0.1,0.5",
+        "--strategy",
+        "newton",
+    ]
     assert main(["sensitivity", *bad_guess]) == 1
     assert "No verified gait" in capsys.readouterr().err
     assert main(["bifurcation", "--model", "simplest", "--values", "a:b"]) == 2

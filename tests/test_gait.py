@@ -55,11 +55,16 @@ def test_period_two_gait_after_period_doubling():
 def test_failure_raises_with_a_message_or_returns_a_code():
     model = jw.SimplestWalker(0.009)
     bad_guess = [0.6, -0.1, 0.5]
-    gait = jw.find_gait(model, guess=bad_guess, throw=False)
+    gait = jw.find_gait(model, guess=bad_guess, strategy="newton", throw=False)
     assert gait.result != jw.RESULTS.successful
     assert np.isnan(float(gait.speed))  # NaN only together with a failure code
     with pytest.raises(RuntimeError, match="no verified gait"):
-        jw.find_gait(model, guess=bad_guess)
+        jw.find_gait(model, guess=bad_guess, strategy="newton")
+    # The default strategy falls back to the homotopy from the anchor walker (here
+    # the walker itself), which finds Garcia's gait from any guess.
+    rescued = jw.find_gait(model, guess=bad_guess)
+    assert int(rescued.strategy) == 1
+    assert abs(float(rescued.state[0]) - 0.20031090049483) < 1e-9
 
 
 def test_bad_arguments_are_value_errors():

@@ -38,7 +38,9 @@ def test_simulated_failures_have_their_codes(model, start, code):
 
 
 def test_newton_failure_code():
-    gait = jw.find_gait(SIMPLEST, guess=[0.6, -0.1, 0.5], throw=False)
+    gait = jw.find_gait(
+        SIMPLEST, guess=[0.6, -0.1, 0.5], strategy="newton", throw=False
+    )
     assert gait.result == R.not_converged
     assert np.isnan(float(gait.speed))
 
@@ -56,7 +58,7 @@ def test_energy_imbalance_flags_a_too_loose_integrator():
 def test_non_finite_strides_fail_with_a_code_not_an_exception(guess):
     # A stride map that returns NaN (a NaN guess, a blown-up integration) must not
     # reach lineax, which raises on non-finite input even with throw=False.
-    gait = jw.find_gait(SIMPLEST, guess=guess, throw=False)
+    gait = jw.find_gait(SIMPLEST, guess=guess, strategy="newton", throw=False)
     assert gait.result == R.not_converged
     assert np.isnan(float(gait.speed))
 
@@ -70,9 +72,11 @@ def test_diverging_newton_on_a_real_walker_fails_cleanly_and_damping_rescues_it(
     model = scaled(gbt, s)
     guess = [0.68302427, -2.18549975, 1.38481867]
     plain = optx.Newton(rtol=1e-10, atol=1e-10)
-    gait = jw.find_gait(model, guess=guess, root_finder=plain, throw=False)
+    gait = jw.find_gait(
+        model, guess=guess, root_finder=plain, strategy="newton", throw=False
+    )
     assert gait.result == R.not_converged
-    damped = jw.find_gait(model, guess=guess, throw=False)
+    damped = jw.find_gait(model, guess=guess, strategy="newton", throw=False)
     assert bool(damped.ok), R[damped.result]
     # The rescued gait is the walker's own: a released walker's stride returns it.
     again = jw.simulate(model, damped.state, steps=1, samples=2)

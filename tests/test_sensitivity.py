@@ -103,7 +103,9 @@ def test_sensitivity_rejects_unknown_output(gbt):
 
 
 def test_sensitivity_without_a_gait_is_nan_with_the_code():
-    sens = jw.sensitivity(jw.SimplestWalker(0.009), guess=[0.6, -0.1, 0.5], throw=False)
+    sens = jw.sensitivity(
+        jw.SimplestWalker(0.009), guess=[0.6, -0.1, 0.5], strategy="newton", throw=False
+    )
     assert sens.gait.result != jw.RESULTS.successful
     assert np.isnan(float(sens.value)) and np.isnan(float(sens.gradient.slope))
 

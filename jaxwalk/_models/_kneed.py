@@ -1,5 +1,7 @@
 """The paper's kneed walker: rigid stance leg, swing thigh and shank, round feet."""
 
+import math
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -51,9 +53,7 @@ class KneedWalker(AbstractWalker):
     shank_inertia: jax.Array = eqx.field(converter=as_field, default=0.0)
     hip_mass: jax.Array = eqx.field(converter=as_field, default=0.5)
     foot_radius: jax.Array = eqx.field(converter=as_field, default=0.0)
-    slope: jax.Array = eqx.field(
-        converter=as_field, default=float(jnp.arcsin(7.25 / 144.0))
-    )
+    slope: jax.Array = eqx.field(converter=as_field, default=math.asin(7.25 / 144.0))
     gravity: jax.Array = eqx.field(converter=as_field, default=9.8)
 
     n_phases = 2
