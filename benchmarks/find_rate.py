@@ -23,7 +23,6 @@ a verified gait whose state the SciPy stride map does not return to (residual ov
 import argparse
 import collections
 import dataclasses
-import importlib.util
 import json
 import math
 import sys
@@ -46,13 +45,11 @@ SEGMENT = (
 
 
 def _baseline():
-    spec = importlib.util.spec_from_file_location(
-        "scipy_baseline", HERE / "scipy_baseline.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault("scipy_baseline", module)
-    spec.loader.exec_module(module)
-    return module
+    # The SciPy baseline, loaded as run.py loads it (benchmarks/ is not a package).
+    sys.path.insert(0, str(HERE))
+    from run import load_baseline
+
+    return load_baseline()
 
 
 def draw(rng, base):

@@ -189,7 +189,12 @@ def _solve_batch(models, x0s, period, tol, max_steps, integrator):
 @eqx.filter_jit
 def _derivative_batch(models, x0s, outputs, period, tol, max_steps, integrator):
     return jax.vmap(
-        lambda m, x: _derivative(m, x, outputs, period, tol, max_steps, integrator)
+        # Gradients start from verified gait states: Newton alone (no fallback
+        # loop in the program; XLA 0.10.2 aborted compiling the batched
+        # spectral-radius gradient with it).
+        lambda m, x: _derivative(
+            m, x, outputs, period, tol, max_steps, integrator, None, "newton"
+        )
     )(models, x0s)
 
 
