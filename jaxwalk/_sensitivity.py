@@ -15,12 +15,10 @@ from ._gait import (
     _raise_if_failed,
     gait_at,
     prepare,
-    stride_outputs,
 )
 from ._hybrid import Integrator
-from ._stride import stride_power
 
-__all__ = ["OUTPUTS", "Sensitivity", "gait_outputs", "sensitivity"]
+__all__ = ["OUTPUTS", "Sensitivity", "sensitivity"]
 
 #: Gait outputs that `sensitivity` differentiates, with their units.
 OUTPUTS = {
@@ -78,18 +76,6 @@ class Sensitivity(eqx.Module):
 
 
 _FIRST_ORDER = FIRST_ORDER
-
-
-def gait_outputs(model, x, outputs, period, integrator):
-    """Values of the named outputs for the gait through section state `x` (a dict)."""
-    values = {}
-    if "spectral_radius" in outputs:
-        jac = jax.jacfwd(lambda y: stride_power(model, y, period, integrator)[0])(x)
-        values["spectral_radius"] = jnp.max(jnp.abs(jnp.linalg.eigvals(jac)))
-    if any(o in FIRST_ORDER for o in outputs):
-        _, records = stride_power(model, x, period, integrator)
-        values.update(stride_outputs(model, records))
-    return {o: values[o] for o in outputs}
 
 
 @cached("sensitivity")
