@@ -6,9 +6,9 @@ same programs: only the walker's numbers differ, and they are arguments. So each
 entry point (`find_gait`, `sensitivity`, the sweep and walk kernels) is wrapped in
 `cached`: a call with concrete arguments looks its program up by everything that
 fixes it (the function, the model class and its static options, the shapes and
-dtypes of the array arguments, and the jaxwalk, jax and jaxlib versions, backend
-and CPU), and runs the stored executable. A miss compiles as usual and stores the
-result (`jax.experimental.serialize_executable`) in one file, written to a
+dtypes of the array arguments, the jaxwalk, jax and jaxlib versions, a digest of
+jaxwalk's source, the backend and CPU), and runs the stored executable. A miss
+compiles as usual and stores the result (`jax.experimental.serialize_executable`) in one file, written to a
 temporary name and renamed, so concurrent writers never leave half a file. An
 unreadable or stale file is rebuilt, never an error.
 
@@ -89,6 +89,23 @@ def clear_cache() -> int:
 
 
 @functools.cache
+def _source_digest():
+    """A digest of jaxwalk's own source: a stored program traced from other code
+    (an edited checkout, an upgrade without a version bump) is a miss, not a
+    stale answer."""
+    return source_digest(Path(__file__).resolve().parent)
+
+
+def source_digest(root):
+    """16 hex digits of SHA-256 over the `.py` files below `root` (names and bytes)."""
+    h = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        h.update(str(path.relative_to(root)).encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+@functools.cache
 def _machine():
     cpu = platform.processor() or platform.machine()
     try:
@@ -102,6 +119,7 @@ def _machine():
     return (
         _FORMAT,
         __version__,
+        _source_digest(),
         jax.__version__,
         jaxlib.__version__,
         jax.default_backend(),

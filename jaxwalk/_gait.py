@@ -139,6 +139,10 @@ def canonical_model(model):
     return jtu.tree_map(conv, model)
 
 
+#: The section state `prepare` passes for "no guess" (see `gait_at`).
+NO_GUESS = np.full(3, np.nan)
+
+
 def as_guess(model, guess):
     """A section-state guess `(3,)` from `None`, an array, a `Gait` or a simulation."""
     if guess is None:
@@ -550,8 +554,10 @@ def gait_at(
     `spectral_radius` too when `radius_tangent` (the rule costs a second-order pass
     to compile, so callers that never differentiate it turn it off). `multipliers`
     carry no derivative (differentiate `spectral_radius`)."""
-    if x0 is None:
-        x0 = jnp.asarray(model.default_guess(), dtype=jnp.float64)
+    default = jnp.asarray(model.default_guess(), dtype=jnp.float64)
+    # An all-NaN guess (what `prepare` passes for "no guess") is the model's
+    # default: the same compiled program serves calls with and without a guess.
+    x0 = default if x0 is None else jnp.where(jnp.isnan(x0).all(), default, x0)
     x, values, (jac, xk, records, newton_result, used, strides) = gait_point(
         model,
         x0,
@@ -670,9 +676,10 @@ def prepare(model, guess, period, tol, max_steps, integrator):
     if not isinstance(period, int | np.integer) or period < 1:
         raise ValueError(f"period must be a positive integer, got {period!r}")
     model = canonical_model(model)
-    # No guess: the model's default, computed inside the compiled program (as eager
-    # operations it would cost a dozen tiny compilations in a new process).
-    x0 = None if guess is None else as_guess(model, guess)
+    # No guess: NaNs, which the compiled program replaces by the model's default
+    # (as eager operations it would cost a dozen tiny compilations in a new
+    # process; as `None` it would be a second program to compile).
+    x0 = NO_GUESS if guess is None else as_guess(model, guess)
     return model, x0, (int(period), float(tol), int(max_steps), integrator)
 
 

@@ -188,10 +188,9 @@ def _solve_batch(models, x0s, period, tol, max_steps, integrator):
 
 @eqx.filter_jit
 def _derivative_batch(models, x0s, outputs, period, tol, max_steps, integrator):
+    # Gradients start from verified gait states: Newton alone, no fallback loop
+    # in the program.
     return jax.vmap(
-        # Gradients start from verified gait states: Newton alone (no fallback
-        # loop in the program; XLA 0.10.2 aborted compiling the batched
-        # spectral-radius gradient with it).
         lambda m, x: _derivative(
             m, x, outputs, period, tol, max_steps, integrator, None, "newton"
         )
@@ -247,7 +246,8 @@ def solve_many(models, x0s, args, *, batch_size, n_devices=1, progress=None):
 
 
 def gradients_many(models, x0s, outputs, args, *, batch_size, n_devices=1):
-    """`(gradients, values)` dicts of `_derivative` at stacked models, NumPy."""
+    """`(gradients, values, elasticities, gait)` of `_derivative` at stacked models
+    (first-order outputs), NumPy, in padded batches."""
     return run_chunked(
         lambda m, x: _derivative_batch(m, x, outputs, *args),
         (models, x0s),
@@ -331,7 +331,7 @@ def sweep(
     period: int = 1,
     gradients=False,
     tol: float = 1e-10,
-    max_steps: int = 20,
+    max_steps: int = 40,
     batch_size: int = 16,
     integrator: Integrator = Integrator(),
     devices: int | None = None,
@@ -352,10 +352,12 @@ def sweep(
     says what happened.
 
     **Arguments:** `period`, `tol`, `max_steps`, `integrator` as in `find_gait`
-    (Newton steps default to 20: warm starts converge in 3-6);
+    (the same defaults, so the sweep and `find_gait` share compiled programs;
+    warm starts converge in 3-6 Newton steps);
     `gradients`: `True` for d/d(field) of every first-order output (`speed`,
     `slope_speed`, `step_time`, `step_length`, `froude`), or a tuple of names from
-    `jaxwalk.OUTPUTS` (add `"spectral_radius"` for the stability gradient);
+    `jaxwalk.OUTPUTS` (add `"spectral_radius"` for the stability gradient, computed
+    point by point with `sensitivity`'s program);
     `batch_size`: points per compiled batch (a multiple of the device count);
     `devices`: shard each batch across this many devices (default all);
     `progress`: show a progress bar (`None`: only on a terminal).
@@ -560,34 +562,50 @@ def _as_invalid(gait):
 
 
 def _grid_gradients(stacked, gait, ok, outputs, args, batch_size, n_dev):
-    """d output / d field at every verified point (NaN elsewhere)."""
-    groups = (
-        [o for o in outputs if o in _FIRST_ORDER],
-        [o for o in outputs if o == "spectral_radius"],
-    )
+    """d output / d field at every verified point (NaN elsewhere).
+
+    First-order outputs: one batched (`vmap`) program over the verified points.
+    The spectral radius (a second derivative of the stride map): point by point,
+    with the program `sensitivity(model, "spectral_radius", guess=gait)` uses;
+    XLA 0.10.2 crashed (SIGSEGV/SIGABRT) compiling its batched version.
+    """
     template = jtu.tree_map(lambda a: np.full(np.shape(a), np.nan), stacked)
     grads = dict.fromkeys(outputs, template)
     idx = np.flatnonzero(ok)
     if len(idx) == 0:
         return grads
-    for group in groups:
-        if not group:
-            continue
-        key = _FIRST_ORDER if group[0] in _FIRST_ORDER else ("spectral_radius",)
+    states = np.asarray(gait.state)[idx]
+    first = [o for o in outputs if o in _FIRST_ORDER]
+    if first:
         g, *_ = gradients_many(
             take(stacked, idx),
-            np.asarray(gait.state)[idx],
-            key,
+            states,
+            _FIRST_ORDER,
             args,
             batch_size=batch_size,
             n_devices=n_dev,
         )
-        for o in group:
-
-            def put(full, part):
-                full = np.array(full, copy=True)
-                full[idx] = part
-                return full
-
-            grads[o] = jtu.tree_map(put, template, g[o])
+        for o in first:
+            grads[o] = _scatter(template, idx, g[o])
+    if "spectral_radius" in outputs:
+        key = ("spectral_radius",)
+        parts = [
+            _derivative(
+                take(stacked, int(i)), jnp.asarray(x), key, *args, None, "auto"
+            )[0]["spectral_radius"]
+            for i, x in zip(idx, states, strict=True)
+        ]
+        part = jtu.tree_map(lambda *xs: np.stack([np.asarray(x) for x in xs]), *parts)
+        grads["spectral_radius"] = _scatter(template, idx, part)
     return grads
+
+
+def _scatter(template, idx, part):
+    """`template` (NaN, `(n, ...)` leaves) with rows `idx` set from `part`."""
+
+    def put(full, rows):
+        full = np.array(full, copy=True)
+        full[idx] = rows
+        return full
+
+    return jtu.tree_map(put, template, part)

@@ -77,6 +77,18 @@ def test_concurrent_writers_leave_one_valid_entry(tmp_path):
     assert after[1:] == (1, 0) and after[0] == outs[0][0]
 
 
+def test_edited_source_is_a_different_key(tmp_path):
+    # An edited checkout (same version number) must not run programs traced from
+    # the old code: the key holds a digest of jaxwalk's source.
+    package = tmp_path / "jaxwalk"
+    package.mkdir()
+    (package / "_a.py").write_text("x = 1\n")
+    before = _cache.source_digest(package)
+    (package / "_a.py").write_text("x = 2\n")
+    assert _cache.source_digest(package) != before
+    assert _cache._source_digest() in _cache._machine()
+
+
 def test_stored_program_equals_traced_program(gbt):
     # Same walker, same guess: the program from the cache (compiled once and run
     # from the executable) against the plain traced `eqx.filter_jit` path.

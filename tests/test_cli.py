@@ -125,10 +125,17 @@ def test_console_script_reuses_stored_programs(tmp_path):
 
 
 def test_simulate_command_and_more_error_paths(capsys):
-    argv = ["simulate", "--model", "simplest", "--guess", "0.2,-0.2,0.05", "--steps"]
-    assert main(argv + ["3", "--json"]) in (0, 1)
+    # From near Garcia's gait the walker walks all three steps: exit 0. From a
+    # swing that is too fast it takes one step and falls on the second: exit 1.
+    garcia = "0.2003109004,-0.1998324729,-0.184009473"
+    argv = ["simulate", "--model", "simplest", "--steps", "3", "--json", "--guess"]
+    assert main([*argv, garcia]) == 0
     table = json.loads(capsys.readouterr().out)
-    assert table["step"] == [1, 2, 3] and len(table["speed_m_per_s"]) == 3
+    assert table["step"] == [1, 2, 3] and table["result"] == ["ok"] * 3
+    assert main([*argv, "0.2,-0.2,0.05"]) == 1
+    table = json.loads(capsys.readouterr().out)
+    assert table["result"][0] == "ok" and "fell" in table["result"][1]
+    argv = ["simulate", "--model", "simplest", "--guess", garcia, "--steps"]
     assert main(argv + ["0"]) == 2
     assert "steps must be a positive integer" in capsys.readouterr().err
     bad_guess = [

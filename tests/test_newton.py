@@ -79,6 +79,6 @@ def test_no_root_is_a_failure_code_not_nan():
 
     with jax.enable_x64(True):
         sols = jax.vmap(solve)(jnp.asarray([0.0, -2.0]))
-    codes = np.asarray(sols.result._value)
-    assert codes[0] != 0 and codes[1] == 0
+    ok = np.asarray(sols.result == optx.RESULTS.successful)
+    assert not ok[0] and ok[1]
     assert abs(float(sols.value[1, 0]) - 1.0) < 1e-9

@@ -22,6 +22,7 @@ def n_examples(request):
 
 
 def _check(gait):
+    """Checks one result; returns whether it is a verified gait."""
     ok = gait.result == jw.RESULTS.successful
     fields = [gait.speed, gait.step_time, gait.step_length, gait.spectral_radius]
     if bool(ok):
@@ -33,6 +34,7 @@ def _check(gait):
     else:
         # A failure: every gait number is NaN, never a plausible value.
         assert all(np.isnan(float(f)) for f in fields)
+    return bool(ok)
 
 
 def test_random_gbt_walkers_and_guesses(gbt, gbt_gait, n_examples):
@@ -50,9 +52,13 @@ def test_random_gbt_walkers_and_guesses(gbt, gbt_gait, n_examples):
     def check(scale, noise):
         model = scaled(gbt, scale)
         guess = np.asarray(gbt_gait.state) * (1 + np.asarray(noise))
-        _check(jw.find_gait(model, guess=guess, throw=False))
+        verified.append(_check(jw.find_gait(model, guess=guess, throw=False)))
 
+    verified = []
     check()
+    # The checks above mean something only if gaits were found: walkers within
+    # 10 % of GB/T walk, and the fallback finds them from 15 % off the gait.
+    assert len(verified) == n_examples and sum(verified) >= n_examples // 2
 
 
 def test_sensitivity_of_random_verified_gaits_matches_finite_differences(
@@ -74,7 +80,8 @@ def test_sensitivity_of_random_verified_gaits_matches_finite_differences(
     def check(scale):
         model = scaled(gbt, scale)
         sens = jw.sensitivity(model, guess=gbt_gait, throw=False)
-        if sens.gait.result != jw.RESULTS.successful:
+        compared.append(bool(sens.gait.ok))
+        if not sens.gait.ok:
             assert np.isnan(float(sens.value))
             return
         start = sens.gait.state
@@ -89,4 +96,6 @@ def test_sensitivity_of_random_verified_gaits_matches_finite_differences(
                 abs(float(getattr(model, name))), 1e-3
             ) + 1e-6 * abs(exact)
 
+    compared = []
     check()
+    assert compared and all(compared)  # walkers within 5 % of GB/T all walk

@@ -4,15 +4,15 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from ._abstract import AbstractWalker, as_field, rolling_center, up
-from ._guards import arming_guard, leg_sum
+from ._abstract import as_field, rolling_center, up
 from ._rolling import RollingConstants, rolling_equations
+from ._stiff import AbstractStiffLegWalker
 from ._validate import check_concrete
 
 __all__ = ["CompassWalker"]
 
 
-class CompassWalker(AbstractWalker):
+class CompassWalker(AbstractStiffLegWalker):
     """Two identical rigid legs joined at a frictionless hip, round (or point) feet.
 
     Defaults are the round-foot walker of Bhounsule's `passivewalker.m` (Cornell,
@@ -87,21 +87,6 @@ class CompassWalker(AbstractWalker):
             stance_knee=hip - 0.5 * L * up(q1),
             swing_knee=hip - 0.5 * L * up(q2),
         )
-
-    def guard(self, phase, q, qd):
-        if phase == 0:
-            return arming_guard(q[0], q[1])
-        return leg_sum(q[0], q[1])
-
-    def impact_plan(self, phase):
-        # Early swing ends without an impact; the heel strike swaps the legs.
-        return None if phase == 0 else (1, True, lambda q: q[::-1])
-
-    def enter(self, phase, q, qd):
-        return q, qd
-
-    def swap_permutation(self):
-        return (0, 2, 1)
 
     def default_guess(self):
         # Bhounsule's stable round-foot gait (γ = 0.01), in absolute swing rate.

@@ -5,14 +5,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._abstract import AbstractWalker, as_field, up
-from ._guards import arming_guard, leg_sum
+from ._abstract import as_field, up
+from ._stiff import AbstractStiffLegWalker
 from ._validate import check_concrete
 
 __all__ = ["SimplestWalker"]
 
 
-class SimplestWalker(AbstractWalker):
+class SimplestWalker(AbstractStiffLegWalker):
     """Point-foot compass walker in the limit hip mass ≫ foot mass.
 
     Dimensionless (Garcia et al. 1998): leg length 1, gravity 1, hip mass 1; time is
@@ -73,21 +73,6 @@ class SimplestWalker(AbstractWalker):
             stance_knee=0.5 * (hip + pos[1]),
             swing_knee=0.5 * (hip + pos[2]),
         )
-
-    def guard(self, phase, q, qd):
-        if phase == 0:
-            return arming_guard(q[0], q[1])
-        return leg_sum(q[0], q[1])
-
-    def impact_plan(self, phase):
-        # Early swing ends without an impact; the heel strike swaps the legs.
-        return None if phase == 0 else (1, True, lambda q: q[::-1])
-
-    def enter(self, phase, q, qd):
-        return q, qd
-
-    def swap_permutation(self):
-        return (0, 2, 1)
 
     def default_guess(self):
         # Garcia's long-period gait: θ* ≈ 0.96 γ^(1/3), θ̇* ≈ -θ*, and the swing
