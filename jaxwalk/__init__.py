@@ -39,4 +39,5 @@ from ._continuation import switch_branch as switch_branch
 from ._distributed import sweep_across_processes as sweep_across_processes
 from ._reproduce import reproduce as reproduce
 from ._walk import Walk as Walk
+from ._walk import release_state as release_state
 from ._walk import walk as walk

@@ -16,8 +16,7 @@ from collections.abc import Callable
 import equinox as eqx
 import numpy as np
 
-from ._models._compass import CompassWalker
-from ._models._kneed import KneedWalker
+from ._models._abstract import segment_changes
 
 __all__ = [
     "Axis",
@@ -110,59 +109,41 @@ def _check_field(model, name):
     return model
 
 
-def _need(model, cls, axis):
-    if not isinstance(model, cls):
+def _need(model, axis):
+    """A thigh and a shank (the kneed walker's segments) for the shank axes."""
+    names = {f.name for f in dataclasses.fields(model)}
+    if not {"thigh_length", "shank_length"} <= names:
         raise ValueError(
-            f"axis {axis!r} needs a {cls.__name__}, got {type(model).__name__}."
+            f"axis {axis!r} needs a walker with a thigh and a shank (a KneedWalker), "
+            f"got {type(model).__name__}."
         )
-
-
-def _segment(model, prefix, length):
-    """Changes that stretch segment `prefix` to `length` (mass and shape kept)."""
-    s = length / getattr(model, f"{prefix}_length")
-    return {
-        f"{prefix}_length": length,
-        f"{prefix}_com": getattr(model, f"{prefix}_com") * s,
-        f"{prefix}_inertia": getattr(model, f"{prefix}_inertia") * s**2,
-    }
 
 
 # Module-level `apply` functions: stable identities, so jit caches on them, and
 # plain arithmetic, so they work on traced values (continuation differentiates them).
 def _shank_at_fixed_leg(model, shank):
-    _need(model, KneedWalker, "shank length at fixed leg length")
+    _need(model, "shank length at fixed leg length")
     leg = model.thigh_length + model.shank_length
     return _replace(
         model,
-        **_segment(model, "shank", shank),
-        **_segment(model, "thigh", leg - shank),
+        **segment_changes(model, "shank", shank),
+        **segment_changes(model, "thigh", leg - shank),
     )
 
 
 def _shank_at_fixed_thigh(model, shank):
-    _need(model, KneedWalker, "shank_length")
-    return _replace(model, **_segment(model, "shank", shank))
+    _need(model, "shank_length")
+    return _replace(model, **segment_changes(model, "shank", shank))
 
 
 def _shank_ratio(model, ratio):
-    _need(model, KneedWalker, "shank_ratio")
+    _need(model, "shank_ratio")
     return _shank_at_fixed_leg(model, ratio * (model.thigh_length + model.shank_length))
 
 
 def _scale_leg(model, length, scale_foot):
     s = length / model.length()
-    if isinstance(model, KneedWalker):
-        changes = {
-            **_segment(model, "thigh", model.thigh_length * s),
-            **_segment(model, "shank", model.shank_length * s),
-        }
-    elif isinstance(model, CompassWalker):
-        changes = _segment(model, "leg", length)
-    else:
-        raise ValueError(
-            f"axis 'leg_length' needs a KneedWalker or CompassWalker, got "
-            f"{type(model).__name__}."
-        )
+    changes = model.leg_scaling(s)
     if scale_foot:
         changes["foot_radius"] = model.foot_radius * s
     return _replace(model, **changes)

@@ -7,7 +7,7 @@ import numpy as np
 from ._config import entry_point
 from ._hybrid import Integrator
 from ._sweep import Sweep, sweep
-from ._walk import Walk, walk
+from ._walk import RELEASE, Walk, release_state, walk
 
 __all__ = ["Bifurcation", "bifurcation"]
 
@@ -68,7 +68,7 @@ def bifurcation(
     guess=None,
     steps: int = 400,
     transient: int | None = None,
-    perturbation: float = 1e-4,
+    perturbation: float = RELEASE,
     max_period: int = 8,
     batch_size: int = 16,
     integrator: Integrator = Integrator(),
@@ -102,7 +102,7 @@ def bifurcation(
         nearest = good[
             np.argmin(np.abs(np.arange(len(values))[:, None] - good[None]), axis=1)
         ]
-        starts = states[nearest] * (1 + perturbation)
+        starts = release_state(states[nearest], perturbation)
     else:
         starts = None
     models = [

@@ -10,7 +10,8 @@ import numpy as np
 
 __all__ = ["main"]
 
-MODELS = ("kneed", "compass", "simplest")
+from ._models import MODELS
+
 PRESETS = ("gb-female", "none")
 
 
@@ -26,14 +27,11 @@ def _build_model(args):
             model = jw.load_model(args.params)
         except ValueError as e:
             raise UserError(str(e)) from None
-    elif args.model == "kneed":
-        model = (
-            jw.presets.gb_female() if args.preset == "gb-female" else jw.KneedWalker()
-        )
-    elif args.model == "compass":
-        model = jw.CompassWalker()
+    elif args.model == "kneed" and args.preset == "none":
+        model = jw.KneedWalker()  # the Hsu Chen defaults
     else:
-        model = jw.SimplestWalker(0.009)
+        # Each class's anchor walker: GB/T (kneed), Bhounsule (compass), Garcia.
+        model, _ = MODELS[args.model].anchor()
     fields = [f.name for f in dataclasses.fields(model)]
     changes = {}
     for item in args.set or []:
@@ -286,11 +284,7 @@ def _cmd_walk(args, model):
     start = _parse_guess(args.guess)
     if start is None:
         g = jw.find_gait(model, throw=False)
-        start = (
-            np.asarray(g.state) * (1 + 1e-4)
-            if g.result == jw.RESULTS.successful
-            else None
-        )
+        start = jw.release_state(g) if g.ok else None
     if args.animate is not None:
         if not args.animate.lower().endswith((".gif", ".mp4")):
             raise UserError(

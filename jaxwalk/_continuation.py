@@ -17,7 +17,14 @@ import optimistix as optx
 
 from ._axes import DERIVED, SetField
 from ._config import entry_point
-from ._gait import Gait, _verify, canonical_model, find_gait
+from ._gait import (
+    Gait,
+    canonical_model,
+    find_gait,
+    finite_residual,
+    stride_outputs,
+    verify_gait,
+)
 from ._hybrid import Integrator
 from ._results import is_successful
 from ._stride import stride_power
@@ -104,17 +111,17 @@ def _evaluate(model, apply, scale, period, tol, integrator, y):
     residual = jnp.max(
         jnp.abs(_residual(model, apply, scale, period, integrator, y)[0])
     )
-    result, _ = _verify(m, y[:3], records, residual, tol, period)
+    result, _ = verify_gait(m, y[:3], records, residual, tol, period)
     dp = jac[:, :3] + jnp.eye(3)
     mult = jnp.linalg.eigvals(dp)
-    slope_speed = jnp.sum(records.step_length) / jnp.sum(records.step_time)
+    out = stride_outputs(m, records)
     return dict(
         jac=jac,
         multipliers=mult,
         fold=jnp.linalg.det(jac[:, :3]),
         pd=jnp.linalg.det(dp + jnp.eye(3)),
-        speed=slope_speed * jnp.cos(m.slope),
-        step_time=jnp.mean(records.step_time),
+        speed=out["speed"],
+        step_time=out["step_time"],
         result=result,
     )
 
@@ -125,7 +132,7 @@ def _correct(model, apply, scale, period, tol, max_steps, integrator, y_pred, t)
 
     def g(y, _):
         f, _aux = _residual(model, apply, scale, period, integrator, y)
-        f = jnp.where(jnp.isfinite(f), f, 1e6)
+        f = finite_residual(f)
         return jnp.concatenate([f, jnp.dot(t, y - y_pred)[None]])
 
     sol = optx.root_find(

@@ -7,6 +7,7 @@ import jax.numpy as jnp
 import jax.tree_util as jtu
 import numpy as np
 import optimistix as optx
+from jaxtyping import Array, Bool, Complex, Float, Int
 
 from ._cache import cached
 from ._config import entry_point
@@ -14,7 +15,7 @@ from ._hybrid import Integrator, StepRecord, ground_reaction, section_to_state
 from ._models._abstract import AbstractWalker
 from ._models._validate import rules_ok
 from ._newton import DampedNewton
-from ._results import RESULTS, code, is_successful
+from ._results import RESULTS, code, first_failure, is_successful
 from ._stride import stride_power
 
 __all__ = [
@@ -23,12 +24,16 @@ __all__ = [
     "as_guess",
     "canonical_model",
     "find_gait",
+    "finite_residual",
     "gait_at",
     "gait_point",
     "newton",
     "prepare",
+    "raise_if_failed",
+    "solve_gait",
     "spectral_radius",
     "stride_outputs",
+    "verify_gait",
 ]
 
 #: Relative tolerance of the energy balance "impact losses = potential energy
@@ -62,22 +67,22 @@ class Gait(eqx.Module):
       fields of a failed gait are NaN.
     """
 
-    state: jax.Array
+    state: Float[Array, "*batch 3"]
     period: int = eqx.field(static=True)
-    step_time: jax.Array
-    step_length: jax.Array
-    speed: jax.Array
-    slope_speed: jax.Array
-    froude: jax.Array
-    multipliers: jax.Array
-    spectral_radius: jax.Array
-    stable: jax.Array
-    foot_arc: jax.Array
-    min_hip_height: jax.Array
-    strategy: jax.Array
-    strides: jax.Array
-    residual: jax.Array
-    energy_error: jax.Array
+    step_time: Float[Array, "*batch"]
+    step_length: Float[Array, "*batch"]
+    speed: Float[Array, "*batch"]
+    slope_speed: Float[Array, "*batch"]
+    froude: Float[Array, "*batch"]
+    multipliers: Complex[Array, "*batch 3"]
+    spectral_radius: Float[Array, "*batch"]
+    stable: Bool[Array, "*batch"]
+    foot_arc: Float[Array, "*batch"]
+    min_hip_height: Float[Array, "*batch"]
+    strategy: Int[Array, "*batch"]
+    strides: Int[Array, "*batch"]
+    residual: Float[Array, "*batch"]
+    energy_error: Float[Array, "*batch"]
     steps: StepRecord
     result: RESULTS
 
@@ -139,8 +144,10 @@ def canonical_model(model):
     return jtu.tree_map(conv, model)
 
 
-#: The section state `prepare` passes for "no guess" (see `gait_at`).
-NO_GUESS = np.full(3, np.nan)
+#: The section state `prepare` passes for "no guess" (see `gait_at`): the largest
+#: float64, never a state (a NaN guess must stay a failure, not become the
+#: default).
+NO_GUESS = np.full(3, np.finfo(np.float64).max)
 
 
 def as_guess(model, guess):
@@ -161,14 +168,8 @@ def as_guess(model, guess):
     return guess
 
 
-def _verify(model, x, records, residual, tol, period):
-    ok = records.result == RESULTS.successful
-    first_bad = jnp.argmin(ok)
-    result = RESULTS.where(
-        jnp.all(ok),
-        RESULTS.successful,
-        jtu.tree_map(lambda a: a[first_bad], records.result),
-    )
+def verify_gait(model, x, records, residual, tol, period):
+    result = first_failure(records.result)
     result = RESULTS.where(rules_ok(model), result, RESULTS.invalid_parameters)
     converged = residual <= 100 * tol * (1 + jnp.max(jnp.abs(x)))
     result = RESULTS.where(
@@ -222,15 +223,15 @@ _FAILED_RESIDUAL = 1e6
 
 
 @jax.custom_jvp
-def _finite(r):
+def finite_residual(r):
     return jnp.where(jnp.isfinite(r), r, _FAILED_RESIDUAL)
 
 
-@_finite.defjvp
+@finite_residual.defjvp
 def _finite_jvp(primals, tangents):
     (r,), (t,) = primals, tangents
     ok = jnp.isfinite(r) & jnp.isfinite(t)
-    return _finite(r), jnp.where(ok, t, 0.0)
+    return finite_residual(r), jnp.where(ok, t, 0.0)
 
 
 #: The gait outputs that are smooth functions of `(x*, model)` through one stride,
@@ -301,7 +302,7 @@ def newton(model, x0, period, tol, max_steps, integrator, root_finder=None):
         # keeps its residual, a smooth function of `x` that leads Newton through
         # such regions to the gait; the verification judges the end point.
         ended = jnp.all(_stride_ended(records.result))
-        return _finite(jnp.where(ended, xk - x, jnp.nan)), (xk, records)
+        return finite_residual(jnp.where(ended, xk - x, jnp.nan)), (xk, records)
 
     solver = DampedNewton(rtol=tol, atol=tol) if root_finder is None else root_finder
     sol = optx.root_find(
@@ -380,7 +381,7 @@ def find_fixed_point(
 
     def verified(out):
         x, _, (xk, records), result, _ = out
-        code, _ = _verify(model, x, records, jnp.max(jnp.abs(xk - x)), tol, period)
+        code, _ = verify_gait(model, x, records, jnp.max(jnp.abs(xk - x)), tol, period)
         converged = RESULTS.promote(result) == RESULTS.successful
         return converged & (code == RESULTS.successful)
 
@@ -555,9 +556,12 @@ def gait_at(
     to compile, so callers that never differentiate it turn it off). `multipliers`
     carry no derivative (differentiate `spectral_radius`)."""
     default = jnp.asarray(model.default_guess(), dtype=jnp.float64)
-    # An all-NaN guess (what `prepare` passes for "no guess") is the model's
-    # default: the same compiled program serves calls with and without a guess.
-    x0 = default if x0 is None else jnp.where(jnp.isnan(x0).all(), default, x0)
+    # `NO_GUESS` (what `prepare` passes for "no guess") is the model's default:
+    # the same compiled program serves calls with and without a guess.
+    if x0 is None:
+        x0 = default
+    else:
+        x0 = jnp.where(jnp.all(x0 == NO_GUESS), default, x0)
     x, values, (jac, xk, records, newton_result, used, strides) = gait_point(
         model,
         x0,
@@ -574,7 +578,7 @@ def gait_at(
         radius = spectral_radius(model, x, jac, period=period, integrator=integrator)
     else:
         radius = _radius_of(jax.lax.stop_gradient(jac))
-    result, energy_error = _verify(model, x, records, residual, tol, period)
+    result, energy_error = verify_gait(model, x, records, residual, tol, period)
     # Newton's failure comes first: the physical checks of a point that is not a
     # fixed point say nothing about a gait.
     result = RESULTS.where(
@@ -611,7 +615,7 @@ def gait_at(
 
 @cached("gait")
 @eqx.filter_jit
-def _solve(
+def solve_gait(
     model, x0, period, tol, max_steps, integrator, root_finder=None, strategy="auto"
 ):
     return gait_at(model, x0, period, tol, max_steps, integrator, root_finder, strategy)
@@ -664,9 +668,9 @@ def find_gait(
         raise ValueError(
             f"unknown strategy {strategy!r}; choose one of {', '.join(STRATEGIES)}"
         )
-    gait = _solve(model, x0, *args, root_finder, strategy)
+    gait = solve_gait(model, x0, *args, root_finder, strategy)
     if throw:
-        gait = _raise_if_failed(gait)
+        gait = raise_if_failed(gait)
     return gait
 
 
@@ -676,14 +680,14 @@ def prepare(model, guess, period, tol, max_steps, integrator):
     if not isinstance(period, int | np.integer) or period < 1:
         raise ValueError(f"period must be a positive integer, got {period!r}")
     model = canonical_model(model)
-    # No guess: NaNs, which the compiled program replaces by the model's default
+    # No guess: `NO_GUESS`, which the compiled program replaces by the default
     # (as eager operations it would cost a dozen tiny compilations in a new
     # process; as `None` it would be a second program to compile).
     x0 = NO_GUESS if guess is None else as_guess(model, guess)
     return model, x0, (int(period), float(tol), int(max_steps), integrator)
 
 
-def _raise_if_failed(gait):
+def raise_if_failed(gait):
     ok = gait.ok
     if isinstance(ok, jax.core.Tracer):
         # Inside jit/vmap: equinox's runtime error, with the result's message.

@@ -7,13 +7,12 @@ import jax.numpy as jnp
 import optimistix as optx
 
 from ._mechanics import (
-    _energy_weights,
     accelerations,
     energy,
+    energy_weights,
     impact,
     kinetic_energy,
 )
-from ._models._guards import ARM_ANGLE
 from ._results import RESULTS
 
 __all__ = ["Integrator", "StepRecord", "ground_reaction", "section_to_state", "step"]
@@ -165,7 +164,7 @@ def ground_reaction(model, phase, q, qd):
     stance foot is loaded.
     """
     m, _ = model.masses()
-    w = _energy_weights(model, phase)
+    w = energy_weights(model, phase)
     if w is not None:
         m = m * w
     qdd = accelerations(model, phase, q, qd)
@@ -238,9 +237,8 @@ def step(model, x, opts, *, dense=False):
         if swap:
             clearance = pts["swing_center"][1] - model.foot_radius
             step_length = pts["swing_center"][0] - anchor
-            separation = q_end[1] - q_end[0]
             result = RESULTS.where(
-                (result == RESULTS.successful) & (separation < ARM_ANGLE),
+                (result == RESULTS.successful) & model.scuffs_at_heel_strike(q_end),
                 RESULTS.scuffing,
                 result,
             )
@@ -253,8 +251,8 @@ def step(model, x, opts, *, dense=False):
             )
         nu, nud = impact(model, phase, q_end, qd_end)
         w_pre, w_post = (
-            _energy_weights(model, phase),
-            _energy_weights(model, post_phase),
+            energy_weights(model, phase),
+            energy_weights(model, post_phase),
         )
         loss = kinetic_energy(model, post_phase, nu, nud, w_post) - kinetic_energy(
             model, phase, q_end, qd_end, w_pre

@@ -8,21 +8,19 @@ import tempfile
 import tomllib
 from pathlib import Path
 
-from ._models._compass import CompassWalker
-from ._models._kneed import KneedWalker
-from ._models._simplest import SimplestWalker
+from ._models import MODELS
 from ._presets import gb_female
 
 __all__ = ["load_model", "model_to_dict", "write_json", "write_text"]
 
-_MODELS = {"kneed": KneedWalker, "compass": CompassWalker, "simplest": SimplestWalker}
+_MODELS = MODELS
 _PRESETS = ("gb-female", "none")
 
 
 def model_to_dict(model) -> dict:
     """`{"model": kind, field: value, ...}` (floats, SI units), loadable by
     `load_model`."""
-    kind = {v: k for k, v in _MODELS.items()}[type(model)]
+    kind = type(model).kind
     out = {"model": kind}
     for f in dataclasses.fields(model):
         out[f.name] = float(getattr(model, f.name))

@@ -21,6 +21,7 @@ __all__ = [
     "accelerations",
     "derived_equations",
     "energy",
+    "energy_weights",
     "impact",
     "kinetic_energy",
     "mass_matrix",
@@ -52,7 +53,7 @@ def potential_energy(model, phase, q, weights=None):
     return -jnp.sum(m * (pos @ _gravity(model)))
 
 
-def _energy_weights(model, phase):
+def energy_weights(model, phase):
     w = model.row_weights(phase)
     return None if w is None else w[0]
 
@@ -60,7 +61,7 @@ def _energy_weights(model, phase):
 @eqx.filter_jit
 def energy(model, phase, q, qd):
     """Total mechanical energy `T + V`, J. Conserved in every continuous phase."""
-    w = _energy_weights(model, phase)
+    w = energy_weights(model, phase)
     return kinetic_energy(model, phase, q, qd, w) + potential_energy(model, phase, q, w)
 
 
@@ -127,7 +128,7 @@ def _equations(model, phase, q, qd):
     return derived_equations(model, phase, q, qd)
 
 
-def _solve(model, phase, mass, force):
+def solve_gait(model, phase, mass, force):
     # Rows from separate Lagrangians (singular-perturbation limits) make `M`
     # unsymmetric: those go through LU.
     if model.row_weights(phase) is None:
@@ -191,7 +192,7 @@ def _rows(rows, model, phase, q, qd):
 def accelerations(model, phase, q, qd):
     """Generalised accelerations `q̈ = M⁻¹ f`, rad/s²."""
     mass, force = _equations(model, phase, q, qd)
-    return _solve(model, phase, mass, force)
+    return solve_gait(model, phase, mass, force)
 
 
 @eqx.filter_jit
@@ -230,5 +231,5 @@ def impact(model, pre_phase, q, qd):
         grads = jax.vmap(lambda wi: jax.grad(mixed)(zeros, wi))(rows)
         momentum = grads[jnp.arange(nu.shape[0]), jnp.arange(nu.shape[0])]
     mass = mass_matrix(model, post_phase, nu)
-    nud = _solve(model, post_phase, mass, momentum)
+    nud = solve_gait(model, post_phase, mass, momentum)
     return nu, nud

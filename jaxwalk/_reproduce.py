@@ -14,7 +14,7 @@ from ._io import write_text
 from ._presets import gb_female
 from ._sensitivity import sensitivity
 from ._sweep import sweep
-from ._walk import walk
+from ._walk import release_state, walk
 
 __all__ = ["FIGURES", "pearson", "reproduce"]
 
@@ -111,7 +111,7 @@ def _release_states(sw):
         for i in range(sw.shape[0]):
             nearest = good[np.argmin(np.abs(good - i))]
             out[i, j] = states[nearest, j]
-    return out * (1 + 1e-4)
+    return release_state(out)
 
 
 def _study(base, key, reading, points, steps, transient, batch_size, progress):
@@ -329,7 +329,7 @@ def reproduce(
     leg = float(base.thigh_length + base.shank_length)
     # The base case under both readings.
     gait_a = find_gait(base)
-    walk_a = walk(base, gait_a.state * (1 + 1e-4), steps=steps, transient=transient)
+    walk_a = walk(base, release_state(gait_a), steps=steps, transient=transient)
     base_b = dataclasses.replace(base, foot_radius=0.40)
     gait_b = find_gait(base_b, gait_a, throw=False)
     walk_b = walk(base_b, gait_a.state, steps=steps, transient=transient)

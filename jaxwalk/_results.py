@@ -5,7 +5,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["RESULTS", "code", "from_code", "is_successful"]
+__all__ = ["RESULTS", "code", "first_failure", "from_code", "is_successful"]
 
 
 class RESULTS(diffrax.RESULTS):  # pyright: ignore[reportGeneralTypeIssues]
@@ -73,6 +73,20 @@ def is_successful(result) -> jax.Array:
     The public test for a result code, like `diffrax.is_successful`; works on
     concrete, traced and batched results."""
     return jnp.asarray(result == RESULTS.successful)
+
+
+def first_failure(results, ok=None):
+    """The result of a sequence of steps: `RESULTS.successful` if every step in
+    `results` (stacked, `(n,)`) is `ok` (default: successful), else the code of
+    the first step that is not. Traceable."""
+    if ok is None:
+        ok = is_successful(results)
+    first_bad = jnp.argmin(ok)
+    return RESULTS.where(
+        jnp.all(ok),
+        RESULTS.successful,
+        jax.tree_util.tree_map(lambda a: a[first_bad], results),
+    )
 
 
 def code(result) -> np.ndarray:

@@ -6,19 +6,20 @@ import jax.numpy as jnp
 import jax.tree_util as jtu
 import numpy as np
 import optimistix as optx
+from jaxtyping import Array, Float
 
 from ._cache import cached
 from ._config import entry_point
 from ._gait import (
     FIRST_ORDER,
     Gait,
-    _raise_if_failed,
     gait_at,
     prepare,
+    raise_if_failed,
 )
 from ._hybrid import Integrator
 
-__all__ = ["OUTPUTS", "Sensitivity", "sensitivity"]
+__all__ = ["OUTPUTS", "Sensitivity", "gait_derivatives", "sensitivity"]
 
 #: Gait outputs that `sensitivity` differentiates, with their units.
 OUTPUTS = {
@@ -43,7 +44,7 @@ class Sensitivity(eqx.Module):
     """
 
     output: str = eqx.field(static=True)
-    value: jax.Array
+    value: Float[Array, "*batch"]
     gradient: eqx.Module
     elasticity: eqx.Module
     gait: Gait
@@ -75,12 +76,9 @@ class Sensitivity(eqx.Module):
             return eqx.Module.__repr__(self)
 
 
-_FIRST_ORDER = FIRST_ORDER
-
-
 @cached("sensitivity")
 @eqx.filter_jit
-def _derivative(
+def gait_derivatives(
     model,
     x0,
     outputs,
@@ -168,11 +166,11 @@ def sensitivity(
     outputs = ("spectral_radius",) if output == "spectral_radius" else FIRST_ORDER
     # All first-order outputs share one compiled program; the spectral radius (a
     # second derivative of the stride map) has its own.
-    grads, values, elasticities, gait = _derivative(
+    grads, values, elasticities, gait = gait_derivatives(
         model, x0, outputs, *args, root_finder, strategy
     )
     if throw:
-        gait = _raise_if_failed(gait)
+        gait = raise_if_failed(gait)
     return Sensitivity(
         output=output,
         value=values[output],

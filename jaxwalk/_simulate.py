@@ -4,12 +4,13 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jaxtyping import Array, Bool, Float
 
 from ._cache import cached
 from ._config import entry_point
 from ._gait import as_guess, canonical_model
 from ._hybrid import Integrator, StepRecord, step
-from ._results import RESULTS
+from ._results import RESULTS, first_failure
 
 __all__ = ["Simulation", "simulate", "to_world"]
 
@@ -38,14 +39,14 @@ class Simulation(eqx.Module):
     - Entries after a failure are NaN.
     """
 
-    t: jax.Array
-    q: jax.Array
-    qd: jax.Array
+    t: Float[Array, "N P S"]
+    q: Float[Array, "N P S 3"]
+    qd: Float[Array, "N P S 3"]
     points: dict
     steps: StepRecord
-    speed: jax.Array
-    alive: jax.Array
-    final_state: jax.Array
+    speed: Float[Array, " N"]
+    alive: Bool[Array, " N"]
+    final_state: Float[Array, "3"]
     result: RESULTS
 
     def table(self):
@@ -122,12 +123,7 @@ def _simulate(model, x0, steps, samples, integrator):
     speed = jnp.where(
         alive, records.step_length * jnp.cos(model.slope) / records.step_time, jnp.nan
     )
-    first_bad = jnp.argmin(alive)
-    result = RESULTS.where(
-        jnp.all(alive),
-        RESULTS.successful,
-        jax.tree_util.tree_map(lambda a: a[first_bad], records.result),
-    )
+    result = first_failure(records.result, alive)
     return Simulation(
         t=t,
         q=q,

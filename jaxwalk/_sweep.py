@@ -12,10 +12,10 @@ import numpy as np
 from ._axes import Axis, as_axis
 from ._batch import progress_bar, run_chunked, stack_models, take
 from ._config import entry_point
-from ._gait import Gait, _solve, as_guess, canonical_model
+from ._gait import FIRST_ORDER, Gait, as_guess, canonical_model, solve_gait
 from ._hybrid import Integrator
 from ._results import RESULTS, code, from_code, is_successful
-from ._sensitivity import _FIRST_ORDER, OUTPUTS, _derivative
+from ._sensitivity import OUTPUTS, gait_derivatives
 
 __all__ = ["Sweep", "sweep", "solve_many", "gradients_many"]
 
@@ -181,7 +181,7 @@ class Sweep(eqx.Module):
 # the batched spectral-radius gradient, and a sweep amortises its compile anyway.
 @eqx.filter_jit
 def _solve_batch(models, x0s, period, tol, max_steps, integrator):
-    return jax.vmap(lambda m, x: _solve(m, x, period, tol, max_steps, integrator))(
+    return jax.vmap(lambda m, x: solve_gait(m, x, period, tol, max_steps, integrator))(
         models, x0s
     )
 
@@ -191,7 +191,7 @@ def _derivative_batch(models, x0s, outputs, period, tol, max_steps, integrator):
     # Gradients start from verified gait states: Newton alone, no fallback loop
     # in the program.
     return jax.vmap(
-        lambda m, x: _derivative(
+        lambda m, x: gait_derivatives(
             m, x, outputs, period, tol, max_steps, integrator, None, "newton"
         )
     )(models, x0s)
@@ -230,7 +230,7 @@ def solve_many(models, x0s, args, *, batch_size, n_devices=1, progress=None):
     if n <= _SERIAL_MAX:
         outs = []
         for i in range(n):
-            out = _solve(take(models, i), jnp.asarray(x0s[i]), *args)
+            out = solve_gait(take(models, i), jnp.asarray(x0s[i]), *args)
             outs.append(jtu.tree_map(lambda a: np.asarray(a)[None], out))
             if progress is not None:
                 progress.update(1)
@@ -246,7 +246,7 @@ def solve_many(models, x0s, args, *, batch_size, n_devices=1, progress=None):
 
 
 def gradients_many(models, x0s, outputs, args, *, batch_size, n_devices=1):
-    """`(gradients, values, elasticities, gait)` of `_derivative` at stacked models
+    """`(gradients, values, elasticities, gait)` of `gait_derivatives` at stacked models
     (first-order outputs), NumPy, in padded batches."""
     return run_chunked(
         lambda m, x: _derivative_batch(m, x, outputs, *args),
@@ -396,7 +396,7 @@ def sweep(
     x_guess = np.asarray(as_guess(model, guess))
     if valid.any():
         anchor = _nearest(stacked, model, valid)
-        base = _solve(model, jnp.asarray(x_guess), *args)
+        base = solve_gait(model, jnp.asarray(x_guess), *args)
         if bool(is_successful(base.result)):
             x_guess = np.asarray(base.state)
         first = solve_many(
@@ -451,7 +451,7 @@ def sweep(
         else:
             template = jtu.tree_map(
                 lambda a: np.asarray(a)[None],
-                _solve(model, jnp.asarray(as_guess(model, guess)), *args),
+                solve_gait(model, jnp.asarray(as_guess(model, guess)), *args),
             )
         stand_in = jtu.tree_map(lambda a: np.repeat(a, len(bad), 0), template)
         stand_in = _as_invalid(stand_in)
@@ -487,7 +487,7 @@ def _outputs(gradients):
     if gradients is False or gradients is None:
         return ()
     if gradients is True:
-        return _FIRST_ORDER
+        return FIRST_ORDER
     outs = (gradients,) if isinstance(gradients, str) else tuple(gradients)
     for o in outs:
         if o not in OUTPUTS:
@@ -575,12 +575,12 @@ def _grid_gradients(stacked, gait, ok, outputs, args, batch_size, n_dev):
     if len(idx) == 0:
         return grads
     states = np.asarray(gait.state)[idx]
-    first = [o for o in outputs if o in _FIRST_ORDER]
+    first = [o for o in outputs if o in FIRST_ORDER]
     if first:
         g, *_ = gradients_many(
             take(stacked, idx),
             states,
-            _FIRST_ORDER,
+            FIRST_ORDER,
             args,
             batch_size=batch_size,
             n_devices=n_dev,
@@ -590,7 +590,7 @@ def _grid_gradients(stacked, gait, ok, outputs, args, batch_size, n_dev):
     if "spectral_radius" in outputs:
         key = ("spectral_radius",)
         parts = [
-            _derivative(
+            gait_derivatives(
                 take(stacked, int(i)), jnp.asarray(x), key, *args, None, "auto"
             )[0]["spectral_radius"]
             for i, x in zip(idx, states, strict=True)

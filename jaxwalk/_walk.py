@@ -1,11 +1,14 @@
 """Long walks: what a released walker actually does (falls, settles on a period-k
 gait, or wanders on an aperiodic attractor), and its long-run speed."""
 
+import itertools
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import jax.tree_util as jtu
 import numpy as np
+from jaxtyping import Array, Bool, Float, Int
 
 from ._batch import progress_bar, run_chunked, stack_models
 from ._cache import cached
@@ -13,9 +16,24 @@ from ._config import entry_point
 from ._gait import as_guess, canonical_model
 from ._hybrid import Integrator, step
 from ._models._abstract import AbstractWalker
-from ._results import RESULTS
+from ._results import RESULTS, first_failure
 
-__all__ = ["Walk", "walk"]
+__all__ = ["RELEASE", "Walk", "release_state", "walk"]
+
+#: Relative displacement of a gait state that a walk is released from. Far above
+#: the fixed point's accuracy (~1e-10), so a walk from it shows whether the gait
+#: attracts (an unstable gait's error grows ~|λ|^n and leaves within tens of
+#: steps); far below the size of the basins measured (~1e-2), so a stable gait
+#: is never knocked out of its own basin.
+RELEASE = 1e-4
+
+
+def release_state(state, perturbation: float = RELEASE):
+    """A section state (or stacked states, `(..., 3)`) displaced from `state` by the
+    relative `perturbation` in every component: where to release a walker to watch
+    a gait attract or repel. Accepts a `Gait`. Returns a NumPy array."""
+    state = getattr(state, "state", state)
+    return np.asarray(state) * (1 + perturbation)
 
 
 class Walk(eqx.Module):
@@ -40,15 +58,15 @@ class Walk(eqx.Module):
     each in words.
     """
 
-    sections: jax.Array
-    step_time: jax.Array
-    step_length: jax.Array
-    speed: jax.Array
-    alive: jax.Array
-    steps_walked: jax.Array
-    fell: jax.Array
-    period: jax.Array
-    mean_speed: jax.Array
+    sections: Float[Array, "*batch N 3"]
+    step_time: Float[Array, "*batch N"]
+    step_length: Float[Array, "*batch N"]
+    speed: Float[Array, "*batch N"]
+    alive: Bool[Array, "*batch N"]
+    steps_walked: Int[Array, "*batch"]
+    fell: Bool[Array, "*batch"]
+    period: Int[Array, "*batch"]
+    mean_speed: Float[Array, "*batch"]
     result: RESULTS
     transient: int = eqx.field(static=True)
     tol: float = eqx.field(static=True)
@@ -90,20 +108,24 @@ def _kind(period, walked):
     return f"period-{period}"
 
 
-# The bar a single walk reports to, step by step, from inside the compiled scan.
-_BAR = [None]
+# Progress bars of the walks running now, by id. A walk with a visible bar passes
+# its id into the compiled scan as an argument (so one program serves every bar,
+# and walks in several threads each report to their own); the callback looks it up.
+_METERS: dict = {}
+_METER_IDS = itertools.count()
 
 
-def _tick():
-    if _BAR[0] is not None:
-        _BAR[0].update(1)
+def _tick(meter):
+    bar = _METERS.get(int(meter))
+    if bar is not None:
+        bar.update(1)
 
 
-def _walk_one(model, x0, steps, transient, max_period, tol, integrator, tick=False):
+def _walk_one(model, x0, steps, transient, max_period, tol, integrator, meter=None):
     def body(carry, _):
         x, alive = carry
-        if tick:
-            jax.debug.callback(_tick)
+        if meter is not None:
+            jax.debug.callback(_tick, meter)
         record, _ = step(model, x, integrator)
         ok = alive & (record.result == RESULTS.successful)
         out = (record, ok)
@@ -130,10 +152,7 @@ def _walk_one(model, x0, steps, transient, max_period, tol, integrator, tick=Fal
     mean_speed = jnp.where(
         fell, jnp.nan, jnp.sum(kl) * jnp.cos(model.slope) / jnp.sum(kt)
     )
-    first_bad = jnp.argmin(alive)
-    result = RESULTS.where(
-        fell, jtu.tree_map(lambda a: a[first_bad], records.result), RESULTS.successful
-    )
+    result = first_failure(records.result, alive)
     return dict(
         sections=sections,
         step_time=step_time,
@@ -149,8 +168,8 @@ def _walk_one(model, x0, steps, transient, max_period, tol, integrator, tick=Fal
 
 
 @eqx.filter_jit
-def _walk_single(model, x0, steps, transient, max_period, tol, integrator, tick):
-    return _walk_one(model, x0, steps, transient, max_period, tol, integrator, tick)
+def _walk_single(model, x0, steps, transient, max_period, tol, integrator, meter):
+    return _walk_one(model, x0, steps, transient, max_period, tol, integrator, meter)
 
 
 # Without the progress callback (a host callback cannot be stored), from the cache.
@@ -246,13 +265,18 @@ def walk(
         x0 = as_guess(stacked, state)
         bar = progress_bar(progress, steps, desc="walk", unit="step")
         # Only a visible bar compiles the walk with a per-step host callback.
-        tick = bar is not None and not bar.disable
-        _BAR[0] = bar
+        meter = None
+        if bar is not None and not bar.disable:
+            meter = next(_METER_IDS)
+            _METERS[meter] = bar
         try:
-            out = (_walk_single if tick else _walk_quiet)(stacked, x0, *args, tick)
+            if meter is None:
+                out = _walk_quiet(stacked, x0, *args, None)
+            else:
+                out = _walk_single(stacked, x0, *args, np.int32(meter))
             jax.block_until_ready(out)
         finally:
-            _BAR[0] = None
+            _METERS.pop(meter, None)
             if bar is not None:
                 bar.close()
         return Walk(**out, transient=int(transient), tol=float(tol))

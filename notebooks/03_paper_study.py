@@ -58,7 +58,7 @@ for title, (make, lo, hi, unit) in FIGS.items():
     flat = jax.tree_util.tree_map(lambda a: np.asarray(a).reshape(-1), sw.models)
     walks = jw.walk(
         flat,
-        start.reshape(-1, 3) * (1 + 1e-4),
+        jw.release_state(start.reshape(-1, 3)),
         steps=STEPS,
         transient=TRANSIENT,
     )

@@ -14,7 +14,7 @@ import numpy as np
 
 import jaxwalk as jw
 from jaxwalk import _cache
-from jaxwalk._gait import _solve, prepare
+from jaxwalk._gait import prepare, solve_gait
 
 #: A child process: find the simplest walker's gait, print its speed and what the
 #: cache did (loads from disk, compiles).
@@ -89,13 +89,22 @@ def test_edited_source_is_a_different_key(tmp_path):
     assert _cache._source_digest() in _cache._machine()
 
 
+def test_one_program_with_and_without_a_guess(garcia_gait):
+    # `find_gait(model)` (no guess: the default inside the program) and
+    # `find_gait(model, guess)` run the same compiled program: the second call
+    # neither compiles nor loads one.
+    before = dict(_cache.COUNTS)
+    g = jw.find_gait(jw.SimplestWalker(0.0095), guess=garcia_gait)
+    assert g.ok and _cache.COUNTS == before
+
+
 def test_stored_program_equals_traced_program(gbt):
     # Same walker, same guess: the program from the cache (compiled once and run
     # from the executable) against the plain traced `eqx.filter_jit` path.
     with jax.enable_x64(True):
         model, x0, args = prepare(gbt, None, 1, 1e-10, 40, jw.Integrator())
-        stored = _solve(model, x0, *args)
-        traced = _solve.uncached(model, x0, *args)
+        stored = solve_gait(model, x0, *args)
+        traced = solve_gait.uncached(model, x0, *args)
     assert _cache.cache_enabled()
     for a, b in zip(jtu.tree_leaves(stored), jtu.tree_leaves(traced), strict=True):
         a, b = np.asarray(a), np.asarray(b)
@@ -112,7 +121,7 @@ def test_traced_calls_bypass_the_cache(gbt):
         model, _, args = prepare(gbt, None, 1, 1e-10, 40, jw.Integrator())
         x0 = jnp.asarray(model.default_guess())
         before = dict(_cache.COUNTS)
-        speeds = jax.vmap(lambda s: _solve(model, s, *args).speed)(
+        speeds = jax.vmap(lambda s: solve_gait(model, s, *args).speed)(
             jnp.stack([x0, x0 * (1 + 1e-6)])
         )
     assert _cache.COUNTS["compiled"] == before["compiled"]

@@ -32,6 +32,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._guards import ARM_ANGLE
+
 __all__ = ["AbstractWalker", "as_field", "up", "rolling_center"]
 
 
@@ -45,6 +47,17 @@ def as_field(x):
     if isinstance(x, jax.Array | jax.core.Tracer):
         return x
     return np.asarray(x, dtype=np.float64)
+
+
+def segment_changes(model, prefix, length):
+    """Changes that stretch segment `prefix` (`thigh`, `shank`, `leg`) of `model` to
+    `length`: its mass and CoM fraction kept, its inertia × (scale)²."""
+    s = length / getattr(model, f"{prefix}_length")
+    return {
+        f"{prefix}_length": length,
+        f"{prefix}_com": getattr(model, f"{prefix}_com") * s,
+        f"{prefix}_inertia": getattr(model, f"{prefix}_inertia") * s**2,
+    }
 
 
 def up(q):
@@ -145,10 +158,32 @@ class AbstractWalker(eqx.Module):
         """
         return None
 
-    def anchor(self):
+    # Each concrete walker sets a class attribute `kind` (not annotated, so not a
+    # field): its name in the registry (`jaxwalk._models.MODELS`), the CLI's
+    # `--model` and parameter files' `"model"` key.
+
+    @classmethod
+    def anchor(cls):
         """A walker of this class with a known period-1 gait, `(walker, section
-        state)`, or `None`: where `find_gait`'s homotopy fallback starts."""
+        state)`, or `None`: where `find_gait`'s homotopy fallback starts, and the
+        walker the CLI's `--model KIND` uses."""
         return None
+
+    def scuffs_at_heel_strike(self, q):
+        """Whether a heel strike at configuration `q` is a scuff (the swing foot
+        meets the ground before the legs are `ARM_ANGLE` apart: a mid-stance
+        crossing, not a step). Default: `q[1] - q[0] < ARM_ANGLE`, swing minus
+        stance angle."""
+        return q[1] - q[0] < ARM_ANGLE
+
+    def leg_scaling(self, s) -> dict:
+        """Field changes that scale the leg length by `s` (segment masses and CoM
+        fractions kept, inertias × s²; the foot radius is the caller's choice), for
+        the `leg_length` axis. Raises `ValueError` if the walker has no leg length."""
+        raise ValueError(
+            f"axis 'leg_length' needs a walker with a physical leg length; "
+            f"{type(self).__name__} has none."
+        )
 
     def row_weights(self, phase: int):
         """Per-equation body weights `(n_dof, nb)`, or `None` for one Lagrangian.

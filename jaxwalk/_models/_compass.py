@@ -4,7 +4,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from ._abstract import as_field, rolling_center, up
+from ._abstract import as_field, rolling_center, segment_changes, up
 from ._rolling import RollingConstants, rolling_equations
 from ._stiff import AbstractStiffLegWalker
 from ._validate import check_concrete
@@ -42,6 +42,7 @@ class CompassWalker(AbstractStiffLegWalker):
     slope: jax.Array = eqx.field(converter=as_field, default=0.01)
     gravity: jax.Array = eqx.field(converter=as_field, default=1.0)
 
+    kind = "compass"
     n_phases = 2
     phase_names = ("early swing", "late swing")
     n_dof_per_phase = (2, 2)
@@ -92,9 +93,13 @@ class CompassWalker(AbstractStiffLegWalker):
         # Bhounsule's stable round-foot gait (γ = 0.01), in absolute swing rate.
         return jnp.array([0.19, -0.24, -0.185])
 
-    def anchor(self):
+    @classmethod
+    def anchor(cls):
         # The default (Bhounsule's) walker's stable gait (find_gait, tol 1e-10).
         return CompassWalker(), (0.1894382834, -0.2390109878, -0.1876139812)
+
+    def leg_scaling(self, s):
+        return segment_changes(self, "leg", self.leg_length * s)
 
     def validation_errors(self):
         return [

@@ -6,7 +6,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from ._abstract import AbstractWalker, as_field, rolling_center, up
+from ._abstract import AbstractWalker, as_field, rolling_center, segment_changes, up
 from ._guards import heel_strike_guard
 from ._rolling import RollingConstants, rolling_equations
 from ._validate import check_concrete
@@ -56,6 +56,7 @@ class KneedWalker(AbstractWalker):
     slope: jax.Array = eqx.field(converter=as_field, default=math.asin(7.25 / 144.0))
     gravity: jax.Array = eqx.field(converter=as_field, default=9.8)
 
+    kind = "kneed"
     n_phases = 2
     phase_names = ("knee free", "knee locked")
     n_dof_per_phase = (3, 2)
@@ -167,11 +168,18 @@ class KneedWalker(AbstractWalker):
         )
         return (g0 + w * (g1 - g0)) * scale
 
-    def anchor(self):
+    @classmethod
+    def anchor(cls):
         # The GB/T 17245-2004 female walker's period-1 gait (find_gait, tol 1e-10).
         from .._presets import gb_female
 
         return gb_female(), (0.7711081033, -2.2973146264, 1.3453405562)
+
+    def leg_scaling(self, s):
+        return {
+            **segment_changes(self, "thigh", self.thigh_length * s),
+            **segment_changes(self, "shank", self.shank_length * s),
+        }
 
     def validation_errors(self):
         lt, ls = self.thigh_length, self.shank_length

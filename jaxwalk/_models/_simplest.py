@@ -28,6 +28,7 @@ class SimplestWalker(AbstractStiffLegWalker):
 
     slope: jax.Array = eqx.field(converter=as_field)
 
+    kind = "simplest"
     n_phases = 2
     phase_names = ("early swing", "late swing")
     n_dof_per_phase = (2, 2)
@@ -80,7 +81,8 @@ class SimplestWalker(AbstractStiffLegWalker):
         theta = 0.96 * jnp.cbrt(jnp.abs(self.slope))
         return jnp.stack([theta, -theta, -theta * (1 - jnp.cos(2 * theta))])
 
-    def anchor(self):
+    @classmethod
+    def anchor(cls):
         # Garcia et al.'s (1998) long-period gait at γ = 0.009 (find_gait, 1e-10).
         return SimplestWalker(0.009), (0.2003109004, -0.1998324729, -0.184009473)
 
