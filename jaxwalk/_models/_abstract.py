@@ -33,6 +33,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._guards import ARM_ANGLE
+from ._validate import check_concrete
 
 __all__ = ["AbstractWalker", "as_field", "up", "rolling_center"]
 
@@ -88,9 +89,17 @@ class AbstractWalker(eqx.Module):
     foot_radius: eqx.AbstractVar[jax.Array]
 
     # --- what a model must provide -------------------------------------------------
+    #: The walker's name in the registry (`jaxwalk._models.MODELS`), the CLI's
+    #: `--model` and parameter files' `"model"` key.
+    kind: eqx.AbstractClassVar[str]
     n_phases: eqx.AbstractClassVar[int]
     phase_names: eqx.AbstractClassVar[tuple[str, ...]]
     n_dof_per_phase: eqx.AbstractClassVar[tuple[int, ...]]
+
+    def __check_init__(self):
+        # Every walker: concrete parameters are checked at construction (a clear
+        # ValueError); traced ones inside programs (`RESULTS.invalid_parameters`).
+        check_concrete(self)
 
     @abc.abstractmethod
     def length(self) -> jax.Array:
@@ -157,10 +166,6 @@ class AbstractWalker(eqx.Module):
         Shapes `(n, n)` and `(n,)` with `n = n_dof_per_phase[phase]`.
         """
         return None
-
-    # Each concrete walker sets a class attribute `kind` (not annotated, so not a
-    # field): its name in the registry (`jaxwalk._models.MODELS`), the CLI's
-    # `--model` and parameter files' `"model"` key.
 
     @classmethod
     def anchor(cls):

@@ -7,7 +7,6 @@ import jax.numpy as jnp
 from ._abstract import as_field, rolling_center, segment_changes, up
 from ._rolling import RollingConstants, rolling_equations
 from ._stiff import AbstractStiffLegWalker
-from ._validate import check_concrete
 
 __all__ = ["CompassWalker"]
 
@@ -46,9 +45,6 @@ class CompassWalker(AbstractStiffLegWalker):
     n_phases = 2
     phase_names = ("early swing", "late swing")
     n_dof_per_phase = (2, 2)
-
-    def __check_init__(self):
-        check_concrete(self)
 
     def length(self):
         return self.leg_length

@@ -9,7 +9,6 @@ import jax.numpy as jnp
 from ._abstract import AbstractWalker, as_field, rolling_center, segment_changes, up
 from ._guards import heel_strike_guard
 from ._rolling import RollingConstants, rolling_equations
-from ._validate import check_concrete
 
 __all__ = ["KneedWalker"]
 
@@ -60,9 +59,6 @@ class KneedWalker(AbstractWalker):
     n_phases = 2
     phase_names = ("knee free", "knee locked")
     n_dof_per_phase = (3, 2)
-
-    def __check_init__(self):
-        check_concrete(self)
 
     def length(self):
         return self.thigh_length + self.shank_length

@@ -7,7 +7,6 @@ import numpy as np
 
 from ._abstract import as_field, up
 from ._stiff import AbstractStiffLegWalker
-from ._validate import check_concrete
 
 __all__ = ["SimplestWalker"]
 
@@ -32,9 +31,6 @@ class SimplestWalker(AbstractStiffLegWalker):
     n_phases = 2
     phase_names = ("early swing", "late swing")
     n_dof_per_phase = (2, 2)
-
-    def __check_init__(self):
-        check_concrete(self)
 
     @property
     def gravity(self):
