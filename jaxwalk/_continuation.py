@@ -96,6 +96,17 @@ class Branch(eqx.Module):
 
 
 # ----------------------------------------------------------------- compiled kernels
+#: Parameter scale floor: the continuation coordinate is `p / max(|start|, this)`.
+_SCALE_FLOOR = 1e-3
+#: A corrected point is accepted within this fraction of the step of its prediction
+#: (further away, the corrector jumped to another branch: the step is halved).
+_NEAR = 0.5
+#: After a correction that took at most this many Newton steps, the next step grows
+#: by `_GROW` (up to `ds_max`).
+_EASY = 3
+_GROW = 1.5
+
+
 def _residual(model, apply, scale, period, integrator, y):
     m = apply(model, y[3] * scale)
     xk, records = stride_power(m, y[:3], period, integrator)
@@ -219,10 +230,12 @@ def continuation(
     start, stop = float(start), float(stop)
     if start == stop:
         raise ValueError("start and stop must differ")
-    scale = max(abs(start), 1e-3)
+    scale = max(abs(start), _SCALE_FLOOR)
     m0 = canonical_model(apply(model, start))
     gait = find_gait(m0, guess, period=period, tol=tol, integrator=integrator)
-    args = (apply, scale, int(period))
+    # The scale goes into the compiled programs as an array, not a Python float
+    # (a static value): every start value would otherwise compile them again.
+    args = (apply, np.asarray(scale), int(period))
     y = np.concatenate([np.asarray(gait.state), [start / scale]])
     direction = np.sign(stop - start)
     ev = _evaluate(model, *args, tol, integrator, jnp.asarray(y))
@@ -240,7 +253,7 @@ def continuation(
             if bool(ok):
                 ev_new = _evaluate(model, *args, tol, integrator, jnp.asarray(y_try))
                 # Accept a verified gait that stayed near the prediction.
-                close = np.linalg.norm(y_try - (y + ds * t)) < 0.5 * ds + 1e-8
+                close = np.linalg.norm(y_try - (y + ds * t)) < _NEAR * ds + 1e-8
                 if _ok(ev_new["result"]) and close:
                     y_new = y_try
                     break
@@ -272,8 +285,8 @@ def continuation(
         arc.append(arc[-1] + float(np.linalg.norm(y_new - y)))
         y, t, ev = y_new, t_new, ev_new
         pts.append((y, ev))
-        if int(n_iter) <= 3:
-            ds = min(ds * 1.5, ds_max)
+        if int(n_iter) <= _EASY:
+            ds = min(ds * _GROW, ds_max)
         if (y[3] * scale - stop) * direction >= 0:
             stopped = f"passed stop = {stop:g}"
             break
@@ -327,7 +340,7 @@ def _locate(model, args, tol, integrator, kind, key, y, t, ev, y_end, index):
             if side == -1:
                 f_hi /= 2
             side = -1
-    scale = args[1]
+    scale = float(args[1])
     return BranchPoint(
         kind=kind,
         value=float(best_y[3] * scale),
