@@ -8,9 +8,9 @@ import sys
 
 import numpy as np
 
-__all__ = ["main"]
-
 from ._models import MODELS
+
+__all__ = ["main"]
 
 PRESETS = ("gb-female", "none")
 

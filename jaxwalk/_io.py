@@ -13,7 +13,6 @@ from ._presets import gb_female
 
 __all__ = ["load_model", "model_to_dict", "write_json", "write_text"]
 
-_MODELS = MODELS
 _PRESETS = ("gb-female", "none")
 
 
@@ -64,15 +63,15 @@ def load_model(path):
         )
     data = dict(data)
     kind = data.pop("model", "kneed")
-    if kind not in _MODELS:
-        raise ValueError(f"'model' must be one of {', '.join(_MODELS)}; got {kind!r}")
+    if kind not in MODELS:
+        raise ValueError(f"'model' must be one of {', '.join(MODELS)}; got {kind!r}")
     preset = data.pop("preset", "gb-female" if kind == "kneed" else "none")
     if preset not in _PRESETS or (kind != "kneed" and preset != "none"):
         raise ValueError(
             f"'preset' must be one of {', '.join(_PRESETS)} (gb-female only for the "
             f"kneed model); got {preset!r}"
         )
-    cls = _MODELS[kind]
+    cls = MODELS[kind]
     names = [f.name for f in dataclasses.fields(cls)]
     unknown = sorted(set(data) - set(names))
     if unknown:
