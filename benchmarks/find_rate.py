@@ -91,6 +91,7 @@ def main(argv=None):
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--record", metavar="FILE", help="only solve; write the outcomes")
     p.add_argument("--before", metavar="FILE", help="outcomes of an earlier version")
+    p.add_argument("--misses", metavar="FILE", help="write the missed walkers as JSON")
     args = p.parse_args(argv)
     if args.record:
         return record(args)
@@ -102,7 +103,7 @@ def main(argv=None):
     counts = collections.Counter()
     outcomes = collections.Counter()
     times = {"now": [], "before": [], "scipy": []}
-    missed, false, arcs = [], [], []
+    missed, false, arcs, miss_rows = [], [], [], []
     for i in range(args.n):
         model, start = draw(rng, base)
         t0 = time.perf_counter()
@@ -142,6 +143,16 @@ def main(argv=None):
         counts["scipy found (verified by jaxwalk)"] += ok_ref
         if exists and not ok_now:
             missed.append((i, jw.RESULTS[now.result][:60]))
+            found = ref.state if ok_ref else old_state
+            miss_rows.append(
+                dict(
+                    index=i,
+                    model=jw.model_to_dict(model),
+                    start=np.asarray(start).tolist(),
+                    gait=np.asarray(found).tolist(),
+                    result=jw.RESULTS[now.result],
+                )
+            )
         outcomes[jw.RESULTS[now.result][:70] or "verified"] += 1
         if ok_now:
             s = sb.stride(params, np.asarray(now.state))
@@ -183,6 +194,8 @@ def main(argv=None):
         print(f"    {v:>5}  {k}")
     print(f"  missed (exists, not found now): {missed[:20]}")
     print(f"  false successes: {false[:10]}")
+    if args.misses:
+        Path(args.misses).write_text(json.dumps(miss_rows, indent=1))
     return 0
 
 

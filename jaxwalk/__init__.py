@@ -3,8 +3,18 @@
 from . import axes as axes
 from . import plot as plot
 from . import presets as presets
+from ._apps._reproduce import reproduce as reproduce
+from ._bifurcation import Bifurcation as Bifurcation
+from ._bifurcation import bifurcation as bifurcation
+from ._continuation import Branch as Branch
+from ._continuation import BranchPoint as BranchPoint
+from ._continuation import continuation as continuation
+from ._continuation import switch_branch as switch_branch
+from ._distributed import sweep_across_processes as sweep_across_processes
+from ._find import STRATEGIES as STRATEGIES
+from ._find import find_gait as find_gait
+from ._gait import STRATEGY_NAMES as STRATEGY_NAMES
 from ._gait import Gait as Gait
-from ._gait import find_gait as find_gait
 from ._hybrid import Integrator as Integrator
 from ._hybrid import StepRecord as StepRecord
 from ._io import load_model as load_model
@@ -28,16 +38,8 @@ from ._simulate import Simulation as Simulation
 from ._simulate import simulate as simulate
 from ._sweep import Sweep as Sweep
 from ._sweep import sweep as sweep
-
-__version__ = "0.1.0"
-from ._bifurcation import Bifurcation as Bifurcation
-from ._bifurcation import bifurcation as bifurcation
-from ._continuation import Branch as Branch
-from ._continuation import BranchPoint as BranchPoint
-from ._continuation import continuation as continuation
-from ._continuation import switch_branch as switch_branch
-from ._distributed import sweep_across_processes as sweep_across_processes
-from ._reproduce import reproduce as reproduce
 from ._walk import Walk as Walk
 from ._walk import release_state as release_state
 from ._walk import walk as walk
+
+__version__ = "0.1.0"

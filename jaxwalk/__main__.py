@@ -1,5 +1,5 @@
 """`python -m jaxwalk`: the console script."""
 
-from ._cli import console
+from ._apps._cli import console
 
 console()

@@ -17,10 +17,10 @@ import optimistix as optx
 
 from ._axes import DERIVED, SetField
 from ._config import entry_point
+from ._find import find_gait
 from ._gait import (
     Gait,
     canonical_model,
-    find_gait,
     finite_residual,
     stride_outputs,
     verify_gait,
@@ -38,10 +38,10 @@ class BranchPoint(eqx.Module):
     between branch points `index` and `index + 1`)."""
 
     kind: str = eqx.field(static=True)
-    value: float
+    value: np.ndarray
     state: np.ndarray
     multipliers: np.ndarray
-    index: int
+    index: int = eqx.field(static=True)
 
     def __str__(self):
         return f"{self.kind} at {self.value:.8g}"
@@ -101,6 +101,9 @@ _SCALE_FLOOR = 1e-3
 #: A corrected point is accepted within this fraction of the step of its prediction
 #: (further away, the corrector jumped to another branch: the step is halved).
 _NEAR = 0.5
+#: ... plus this absolute slack (scaled units), so that at `ds_min` a corrector
+#: that moves by its own tolerance is not mistaken for a jump.
+_NEAR_FLOOR = 1e-8
 #: After a correction that took at most this many Newton steps, the next step grows
 #: by `_GROW` (up to `ds_max`).
 _EASY = 3
@@ -200,6 +203,7 @@ def continuation(
     max_points: int = 200,
     tol: float = 1e-10,
     integrator: Integrator = Integrator(),
+    strategy: str = "auto",
 ) -> Branch:
     """Follow the gait branch through `model` in `parameter` towards `stop`.
 
@@ -210,7 +214,9 @@ def continuation(
       model's field value; required for a derived axis).
     - `stop`: continue until the parameter passes this value (the branch may first
       turn back at a fold; continuation goes on along it).
-    - `guess`, `period`, `tol`, `integrator`: as in `find_gait`.
+    - `guess`, `period`, `tol`, `integrator`, `strategy`: as in `find_gait`, which
+      finds the first point (the branch follows the gait it returns: with the walk
+      fallback, a period-k gait when no period-1 gait is found).
     - `ds`, `ds_min`, `ds_max`: arclength steps in the scaled coordinates
       `(x, p / scale)`, `scale = max(|start|, 1e-3)`; halved on a failed correction,
       grown after an easy one.
@@ -232,7 +238,10 @@ def continuation(
         raise ValueError("start and stop must differ")
     scale = max(abs(start), _SCALE_FLOOR)
     m0 = canonical_model(apply(model, start))
-    gait = find_gait(m0, guess, period=period, tol=tol, integrator=integrator)
+    gait = find_gait(
+        m0, guess, period=period, tol=tol, integrator=integrator, strategy=strategy
+    )
+    period = gait.period
     # The scale goes into the compiled programs as an array, not a Python float
     # (a static value): every start value would otherwise compile them again.
     args = (apply, np.asarray(scale), int(period))
@@ -253,7 +262,8 @@ def continuation(
             if bool(ok):
                 ev_new = _evaluate(model, *args, tol, integrator, jnp.asarray(y_try))
                 # Accept a verified gait that stayed near the prediction.
-                close = np.linalg.norm(y_try - (y + ds * t)) < _NEAR * ds + 1e-8
+                gap = np.linalg.norm(y_try - (y + ds * t))
+                close = gap < _NEAR * ds + _NEAR_FLOOR
                 if _ok(ev_new["result"]) and close:
                     y_new = y_try
                     break
@@ -311,6 +321,13 @@ def continuation(
     )
 
 
+#: Locating a test function's zero along the arc: at most this many secant steps,
+#: stopping when the bracket (in arclength, scaled coordinates) is below
+#: `_LOCATE_TOL`; Illinois steps converge superlinearly, in ~10 steps in practice.
+_LOCATE_ITERATIONS = 40
+_LOCATE_TOL = 1e-12
+
+
 def _locate(model, args, tol, integrator, kind, key, y, t, ev, y_end, index):
     """Secant (regula falsi, Illinois) on the test function along the arc from `y`."""
     s_lo, s_hi = 0.0, float(np.dot(y_end - y, t))
@@ -319,7 +336,7 @@ def _locate(model, args, tol, integrator, kind, key, y, t, ev, y_end, index):
     f_hi = float(ev_hi[key])
     best_y, best_ev = y_end, ev_hi
     side = 0
-    for _ in range(40):
+    for _ in range(_LOCATE_ITERATIONS):
         s = s_hi - f_hi * (s_hi - s_lo) / (f_hi - f_lo)
         y_s, ok, _ = _corrected(model, args, tol, integrator, y + s * t, t)
         if not bool(ok):
@@ -328,7 +345,7 @@ def _locate(model, args, tol, integrator, kind, key, y, t, ev, y_end, index):
         ev_s = _evaluate(model, *args, tol, integrator, jnp.asarray(y_s))
         f_s = float(ev_s[key])
         best_y, best_ev = y_s, ev_s
-        if abs(s_hi - s_lo) < 1e-12 or f_s == 0:
+        if abs(s_hi - s_lo) < _LOCATE_TOL or f_s == 0:
             break
         if np.sign(f_s) == np.sign(f_hi):
             s_hi, f_hi = s, f_s
@@ -343,11 +360,17 @@ def _locate(model, args, tol, integrator, kind, key, y, t, ev, y_end, index):
     scale = float(args[1])
     return BranchPoint(
         kind=kind,
-        value=float(best_y[3] * scale),
+        value=np.asarray(best_y[3] * scale, dtype=float),
         state=best_y[:3],
         multipliers=np.asarray(best_ev["multipliers"]),
         index=index,
     )
+
+
+#: Past a period doubling the period-2k orbit's size grows like sqrt(offset): the
+#: start is pushed off the period-k gait by sqrt(offset) x |q1| (at least
+#: `_AMP_FLOOR` rad) along the multiplier's eigenvector.
+_AMP_FLOOR = 1e-2
 
 
 @entry_point
@@ -391,7 +414,7 @@ def switch_branch(
     for offset in offsets:
         for side in (1, -1):
             m = canonical_model(branch.model_at(point.value * (1 + side * offset)))
-            amp = np.sqrt(offset) * max(abs(point.state[0]), 1e-2)
+            amp = np.sqrt(offset) * max(abs(point.state[0]), _AMP_FLOOR)
             starts = [point.state + a * vec for a in (amp, -amp)]
             w_end = walk(
                 m,

@@ -10,8 +10,8 @@ import optimistix as optx
 from jaxtyping import Array, Bool, Complex, Float, Int
 
 from ._cache import cached
-from ._config import entry_point
-from ._hybrid import Integrator, StepRecord, ground_reaction, section_to_state
+from ._hybrid import StepRecord, ground_reaction, section_to_state
+from ._misc import nan_where
 from ._models._abstract import AbstractWalker
 from ._models._validate import rules_ok
 from ._newton import DampedNewton
@@ -20,10 +20,11 @@ from ._stride import stride_power
 
 __all__ = [
     "FIRST_ORDER",
+    "PROGRAMS",
+    "STRATEGY_NAMES",
     "Gait",
     "as_guess",
     "canonical_model",
-    "find_gait",
     "finite_residual",
     "gait_at",
     "gait_point",
@@ -40,6 +41,22 @@ __all__ = [
 #: released" over one period. Integration at rtol 1e-11 conserves energy to ~1e-10;
 #: 1e-6 leaves room for stiff gaits while catching any modelling error.
 ENERGY_RTOL = 1e-6
+#: Two section states closer than this many Newton tolerances are the same state
+#: (a period-k gait that repeats after d | k strides is a period-d gait): Newton's
+#: end point is accurate to ~tol, the states of its strides to ~10-100 tol.
+_SAME_STATE = 1e3
+_TINY = 1e-300
+
+
+#: `Gait.strategy`: which attempt found the gait (see `find_gait`).
+STRATEGY_NAMES = (
+    "Newton from the guess",
+    "deflated Newton from the guess",
+    "deflated Newton from the guess in a small trust region",
+    "homotopy from the anchor walker",
+    "Newton from a walk of the released walker",
+    "the period-k attractor of a walk",
+)
 
 
 class Gait(eqx.Module):
@@ -59,9 +76,13 @@ class Gait(eqx.Module):
     - `foot_arc`: the largest angle between the stance leg and the slope normal
       over the period, rad: the walker rolls on `± foot_arc` of its foot circle.
       `min_hip_height`: the lowest hip height above the slope, m.
-    - `strategy`: which attempt found it (0: Newton from the guess, 1: homotopy
-      from the anchor walker; see `find_gait`); `strides`: stride maps evaluated
-      by the solve (each `P^k` with its Jacobian).
+    - `strategy`: which attempt found it, an index into `STRATEGY_NAMES` (0:
+      Newton from the guess, 1: Newton from the guess deflated away from a root
+      that is not a gait, 2: the same in a small trust region, 3:
+      homotopy from the anchor walker, 4: Newton from a walk of the released
+      walker (its attractor or closest return), 5: that walk's period-k
+      attractor; see `find_gait`); `strides`: stride maps evaluated by the solve
+      (each `P^k` with its Jacobian, and each step walked).
     - `residual`: `max |P^k(x) - x|`. `steps`: the per-step `StepRecord`s, `(k, ...)`.
     - `result`: `RESULTS.successful` for a verified gait; otherwise why not. Float
       fields of a failed gait are NaN.
@@ -119,8 +140,7 @@ def _summary(g):
         f"({'stable' if bool(g.stable) else 'UNSTABLE'})",
         f"  foot arc used       ±{float(g.foot_arc):.4f} rad, lowest hip "
         f"{float(g.min_hip_height):.4f} m",
-        f"  found by            "
-        f"{'Newton from the guess' if int(g.strategy) == 0 else 'homotopy'} "
+        f"  found by            {STRATEGY_NAMES[int(g.strategy)]} "
         f"({int(g.strides)} strides)",
         f"  residual            {float(g.residual):.2e}",
     ]
@@ -183,7 +203,9 @@ def verify_gait(model, x, records, residual, tol, period):
         * jnp.sum(records.step_length)
     )
     lost = -jnp.sum(records.impact_losses)
-    energy_error = (lost - released) / jnp.maximum(jnp.abs(released), 1e-300)
+    # (The floor only keeps a walker on level ground, which releases nothing, from
+    # dividing by zero; its error is then the loss itself, a failure.)
+    energy_error = (lost - released) / jnp.maximum(jnp.abs(released), _TINY)
     result = RESULTS.where(
         (result == RESULTS.successful) & (jnp.abs(energy_error) > ENERGY_RTOL),
         RESULTS.energy_imbalance,
@@ -203,7 +225,8 @@ def verify_gait(model, x, records, residual, tol, period):
         for d in range(1, period):
             if period % d == 0:
                 xd = records.section[d - 1]
-                shorter = shorter | (jnp.max(jnp.abs(xd - x)) <= 1e3 * tol)
+                close = jnp.max(jnp.abs(xd - x)) <= _SAME_STATE * tol
+                shorter = shorter | close
         result = RESULTS.where(
             (result == RESULTS.successful) & shorter, RESULTS.shorter_period, result
         )
@@ -239,6 +262,12 @@ def _finite_jvp(primals, tangents):
 FIRST_ORDER = ("speed", "slope_speed", "step_time", "step_length", "froude")
 
 
+def horizontal_speed(model, length, time):
+    """Walking speed (m/s, horizontal) of `length` metres along the slope in `time`
+    seconds."""
+    return length * jnp.cos(model.slope) / time
+
+
 def stride_outputs(model, records):
     """Mean outputs of the steps in `records` (stacked `StepRecord`s): a dict of
     `speed` (horizontal, m/s), `slope_speed` (m/s), `step_time` (s), `step_length`
@@ -247,7 +276,7 @@ def stride_outputs(model, records):
     length = jnp.sum(records.step_length, axis=-1)
     k = records.step_time.shape[-1]
     slope_speed = length / time
-    speed = slope_speed * jnp.cos(model.slope)
+    speed = horizontal_speed(model, length, time)
     return dict(
         speed=speed,
         slope_speed=slope_speed,
@@ -281,19 +310,69 @@ def _stride_ended(result):
     return ended
 
 
+#: When Newton from the guess converges to a root of `P^k(x) - x` that is not a
+#: gait (it breaks a physical check, or lies down), these attempts follow, each
+#: `(deflation power p, start from the previous attempt's end, initial trust
+#: radius)`. Deflation (Farrell, Birkisson & Funke 2015): Newton on `M(x) (P^k(x) -
+#: x)`, `M = 1 + 1/d^p`, `d` the relative distance to that root, which repels it.
+#: Each deflated solve may end near a gait without converging: plain Newton
+#: restarts from its end. The sequence: p = 2, p = 1 and its restart, with the
+#: default trust region (initial radius 100, relative); then p = 1, and p = 2 with
+#: its restart, in a small one (radius 0.1: the steps follow the Newton direction
+#: less far, so the solve keeps nearer the guess). On benchmarks/find_rate.py
+#: (seed 1) these reach gaits that plain Newton from the same start misses (draws
+#: 179; 364; 83; 496, in that order) and SciPy's hybr finds.
+RETRIES = (
+    (2.0, False, 100.0),
+    (1.0, False, 100.0),
+    (0.0, True, 100.0),
+    (1.0, False, 0.1),
+    (2.0, False, 0.1),
+    (0.0, True, 0.1),
+)
+_TINY_DISTANCE = 1e-150
+#: The deflation of an attempt that deflates nothing: `M = 1` exactly.
+NO_DEFLATION = (np.zeros(3), 1.0, False)
+
+
+def _deflation(x, deflate):
+    """`M(x)` of the deflated residual (module notes): 1 when `deflate` is off."""
+    root, power, on = deflate
+    # Masked before the square root (whose derivative at 0 is infinite: a masked
+    # NaN tangent would still poison the Jacobian when `x` is the root).
+    diff = jnp.where(on, (x - root) / (1 + jnp.abs(root)), 1.0)
+    d = jnp.maximum(jnp.sqrt(jnp.sum(diff**2)), _TINY_DISTANCE)
+    return 1.0 + jnp.where(on, d ** (-power), 0.0)
+
+
 @eqx.filter_jit
-def newton(model, x0, period, tol, max_steps, integrator, root_finder=None):
+def newton(
+    model,
+    x0,
+    period,
+    tol,
+    max_steps,
+    integrator,
+    root_finder=None,
+    deflate=None,
+    radius=100.0,
+):
     """Solve `P^k(x) = x` from `x0`: `(x, ∂P/∂x, (P^k(x), records), result)`, all at
     the returned `x`, with `result` an optimistix result.
 
     `root_finder` is any optimistix root finder; `None` is `DampedNewton(tol, tol)`,
     whose solution carries the Jacobian and the stride's records at the returned
     point (one stride evaluation per iteration, none after). Another root finder
-    costs one more evaluation (with the Jacobian) at its solution. Not
-    differentiable itself: `gait_point` gives the fixed point its derivative.
+    costs one more evaluation (with the Jacobian) at its solution. `deflate`:
+    `(root, power, on)` deflates the residual away from `root` (`RETRIES`);
+    `∂P/∂x` is that of the stride map whatever the deflation. `radius`: the
+    default solver's initial trust radius. Not differentiable
+    itself: `gait_point` gives the fixed point its derivative.
     """
+    deflate = NO_DEFLATION if deflate is None else deflate
 
-    def residual_fn(x, model_):
+    def residual_fn(x, args):
+        model_, deflate_ = args
         xk, records = stride_power(model_, x, period, integrator)
         # A stride with no real end (the walker fell, never struck, or the solver
         # failed) has no residual: the stand-in makes the solver reject the point,
@@ -302,14 +381,18 @@ def newton(model, x0, period, tol, max_steps, integrator, root_finder=None):
         # keeps its residual, a smooth function of `x` that leads Newton through
         # such regions to the gait; the verification judges the end point.
         ended = jnp.all(_stride_ended(records.result))
-        return finite_residual(jnp.where(ended, xk - x, jnp.nan)), (xk, records)
+        r = finite_residual(jnp.where(ended, xk - x, jnp.nan))
+        return r * _deflation(x, deflate_), (xk, records)
 
-    solver = DampedNewton(rtol=tol, atol=tol) if root_finder is None else root_finder
+    if root_finder is None:
+        solver = DampedNewton(rtol=tol, atol=tol, initial_radius=radius)
+    else:
+        solver = root_finder
     sol = optx.root_find(
         residual_fn,
         solver,
         jax.lax.stop_gradient(x0),
-        args=jax.lax.stop_gradient(model),
+        args=jax.lax.stop_gradient((model, deflate)),
         has_aux=True,
         max_steps=max_steps,
         throw=False,
@@ -317,6 +400,12 @@ def newton(model, x0, period, tol, max_steps, integrator, root_finder=None):
     x = sol.value
     if isinstance(solver, DampedNewton):
         jac, aux = sol.stats["jacobian"], sol.aux
+        # The solver's Jacobian is that of `G = M F` (`F = P^k(x) - x`): `G' = M F'
+        # + F ∇Mᵀ`, so `F' = (G' - F ∇Mᵀ) / M` exactly (`M = 1`, `∇M = 0` without
+        # deflation).
+        m, grad_m = jax.value_and_grad(_deflation)(x, deflate)
+        f = finite_residual(aux[0] - x)
+        jac = (jac - jnp.outer(f, grad_m)) / m
     else:
         jac, aux = jax.jacfwd(
             lambda y: _with_aux(stride_power(model, y, period, integrator)),
@@ -326,8 +415,10 @@ def newton(model, x0, period, tol, max_steps, integrator, root_finder=None):
     return x, jac + jnp.eye(x.shape[0]), aux, sol.result, sol.stats["num_steps"]
 
 
-#: `strategy=` of `find_gait`: which attempts run, in order, until one verifies.
-STRATEGIES = {
+#: The compiled gait program's attempts, by name: `(Newton from the guess, with
+#: deflation; the homotopy)`, run in that order until one verifies (`find_gait`'s
+#: strategies add the host-level walk fallback, `_find.STRATEGIES`).
+PROGRAMS = {
     "auto": (True, True),  # Newton from the guess, then homotopy from the anchor
     "newton": (True, False),
     "homotopy": (False, True),
@@ -336,6 +427,8 @@ STRATEGIES = {
 #: one along a straight line in parameter space, in this many equal steps, each
 #: Newton solve starting from the previous stage's gait.
 HOMOTOPY_STAGES = 4
+#: `Gait.strategy` codes of the compiled attempts (`STRATEGY_NAMES`).
+FROM_GUESS, DEFLATED, CAUTIOUS, HOMOTOPY = 0, 1, 2, 3
 
 
 def _lerp(a, b, s):
@@ -346,38 +439,50 @@ def find_fixed_point(
     model, x0, period, tol, max_steps, integrator, root_finder=None, strategy="auto"
 ):
     """`newton` with fallbacks: `(x, ∂P/∂x, (P^k(x), records), result, strategy
-    used (0 guess, 1 homotopy), strides evaluated)`.
+    code (`STRATEGY_NAMES`), strides evaluated)`.
 
-    Attempt 0 is Newton from `x0`. If its end point is not a verified gait and the
-    model has an anchor (`AbstractWalker.anchor`: a walker of its class with a
-    known gait), the homotopy runs: stage `k = 0 .. HOMOTOPY_STAGES` solves the
-    walker `anchor + k/K (model - anchor)` from the previous stage's state, and
-    stops at the first stage that does not converge. All attempts are one
-    `lax.while_loop` around one Newton solve, so the program traces Newton once and
-    an attempt that succeeds first costs nothing more (under `vmap`, the batch
-    runs as many attempts as its hardest member).
+    Attempt 0 is Newton from `x0`. If it converges to a point that is not a
+    verified gait, the `RETRIES` run (deflated away from that point, restarted,
+    in a small trust region). If none verifies and the model has an anchor
+    (`AbstractWalker.anchor`: a walker of its class with a known period-1 gait),
+    the homotopy runs: stage `k = 0 .. HOMOTOPY_STAGES` solves the walker
+    `anchor + k/K (model - anchor)` from the previous stage's state, and stops at
+    the first stage that does not converge. All attempts are one `lax.while_loop`
+    around one Newton solve, so the program traces Newton once and an attempt that
+    succeeds first costs nothing more (under `vmap`, the batch runs as many
+    attempts as its hardest member).
     """
-    direct, homotopy = STRATEGIES[strategy]
+    direct, homotopy = PROGRAMS[strategy]
     anchor = model.anchor() if period == 1 else None
     if anchor is None:
         homotopy = False
-    if not homotopy:
-        x, jac, aux, result, strides = newton(
-            model, x0, period, tol, max_steps, integrator, root_finder
-        )
-        return x, jac, aux, result, jnp.asarray(0), strides
-    anchor_model, anchor_x = anchor
-    anchor_model = canonical_model(anchor_model)
-    anchor_x = jnp.asarray(anchor_x, x0.dtype)
-    last = 1 + HOMOTOPY_STAGES  # attempt index of the final homotopy stage
-    first = 0 if direct else 1
+    n_retry = len(RETRIES)
+    # Per attempt index 0 .. n_retry (0: the first attempt; beyond: the homotopy).
+    table = ((0.0, False, 100.0), *RETRIES)  # attempt 0, then the retries
+    power = jnp.asarray([a[0] for a in table])
+    chained = jnp.asarray([a[1] for a in table])
+    radius = jnp.asarray([a[2] for a in table])
+    h0 = 1 + n_retry  # attempt index of the homotopy's first stage
+    last = h0 + HOMOTOPY_STAGES if homotopy else n_retry
+    first = 0 if direct else h0
+    if homotopy:
+        anchor_model, anchor_x = anchor
+        anchor_model = canonical_model(anchor_model)
+        anchor_x = jnp.asarray(anchor_x, x0.dtype)
+    else:
+        anchor_model, anchor_x = model, x0
 
-    def attempt(i, start):
-        s = jnp.clip((i - 1) / HOMOTOPY_STAGES, 0.0, 1.0)
+    def attempt(i, start, root):
+        s = jnp.clip((i - h0) / HOMOTOPY_STAGES, 0.0, 1.0)
         m = jtu.tree_map(
-            lambda a, b: jnp.where(i == 0, a, b), model, _lerp(anchor_model, model, s)
+            lambda a, b: jnp.where(i < h0, a, b), model, _lerp(anchor_model, model, s)
         )
-        return newton(m, start, period, tol, max_steps, integrator, root_finder)
+        j = jnp.minimum(i, n_retry)
+        deflate = (root, power[j], (i < h0) & (power[j] > 0))
+        r = jnp.where(i < h0, radius[j], radius[0])
+        return newton(
+            m, start, period, tol, max_steps, integrator, root_finder, deflate, r
+        )
 
     def verified(out):
         x, _, (xk, records), result, _ = out
@@ -389,24 +494,53 @@ def find_fixed_point(
         return jtu.tree_map(lambda u, v: jnp.where(pred, u, v), a, b)
 
     # The outputs' structure, for the loop carry (a cached trace of `newton`).
-    shapes = jax.eval_shape(attempt, jnp.asarray(first), x0)
+    shapes = jax.eval_shape(attempt, jnp.asarray(first), x0, x0)
     blank = jtu.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), shapes)
 
     def body(carry):
-        i, start, best, first_out, found, stop, strides, used = carry
-        out = attempt(i, jnp.where(i == 1, anchor_x, start))
-        ok = ((i == 0) | (i == last)) & verified(out)
+        i, start, root, best, first_out, found, stop, strides, used = carry
+        j = jnp.minimum(i, n_retry)
+        start = jnp.where(
+            i < h0,
+            jnp.where(chained[j], start, x0),
+            jnp.where(i == h0, anchor_x, start),
+        )
+        out = attempt(i, start, root)
+        in_homotopy = i >= h0
+        ok = (~in_homotopy | (i == last)) & verified(out)
         converged = RESULTS.promote(out[3]) == RESULTS.successful
         first_out = where(i == first, out, first_out)
         best = where(ok, out, best)
-        used = jnp.where(ok, jnp.where(i == 0, 0, 1), used)
-        # After the direct attempt the homotopy starts from the anchor; a stage
-        # that does not converge ends it.
-        stop = ok | ((i >= 1) & ~converged) | (i >= last)
-        return i + 1, out[0], best, first_out, found | ok, stop, strides + out[4], used
+        code = jnp.where(
+            i == 0,
+            FROM_GUESS,
+            jnp.where(
+                in_homotopy,
+                HOMOTOPY,
+                jnp.where(radius[j] < radius[0], CAUTIOUS, DEFLATED),
+            ),
+        )
+        used = jnp.where(ok, code, used)
+        # Deflate only a root Newton converged to: otherwise on to the homotopy.
+        root = jnp.where(i == 0, out[0], root)
+        nxt = jnp.where((i == 0) & ~converged, h0, i + 1)
+        # A homotopy stage that does not converge ends it.
+        stop = ok | (in_homotopy & ~converged) | (nxt > last)
+        return (
+            nxt,
+            out[0],
+            root,
+            best,
+            first_out,
+            found | ok,
+            stop,
+            strides + out[4],
+            used,
+        )
 
     init = (
         jnp.asarray(first),
+        x0,
         x0,
         blank,
         blank,
@@ -415,8 +549,8 @@ def find_fixed_point(
         jnp.asarray(0),
         jnp.asarray(0),
     )
-    _, _, best, first_out, found, _, strides, used = jax.lax.while_loop(
-        lambda c: ~c[5], body, init
+    _, _, _, best, first_out, found, _, strides, used = jax.lax.while_loop(
+        lambda c: ~c[6], body, init
     )
     x, jac, aux, result, _ = where(found, best, first_out)
     return x, jac, aux, result, used, strides
@@ -589,21 +723,30 @@ def gait_at(
     # ... and a broken parameter rule before anything else.
     result = RESULTS.where(rules_ok(model), result, RESULTS.invalid_parameters)
     good = result == RESULTS.successful
-    nan = lambda a: jnp.where(good, a, jnp.nan)  # noqa: E731
-    out = dict(zip(FIRST_ORDER, values, strict=True))
+    out = nan_where(good, dict(zip(FIRST_ORDER, values, strict=True)))
+    x, multipliers, radius, foot_arc, min_hip = nan_where(
+        good,
+        (
+            x,
+            multipliers,
+            radius,
+            jnp.max(records.contact_angle),
+            jnp.min(records.min_hip_height),
+        ),
+    )
     return Gait(
-        state=nan(x),
+        state=x,
         period=period,
-        step_time=nan(out["step_time"]),
-        step_length=nan(out["step_length"]),
-        speed=nan(out["speed"]),
-        slope_speed=nan(out["slope_speed"]),
-        froude=nan(out["froude"]),
-        multipliers=jnp.where(good, multipliers, jnp.nan + 0j),
-        spectral_radius=nan(radius),
+        step_time=out["step_time"],
+        step_length=out["step_length"],
+        speed=out["speed"],
+        slope_speed=out["slope_speed"],
+        froude=out["froude"],
+        multipliers=multipliers,
+        spectral_radius=radius,
         stable=good & (radius < 1),
-        foot_arc=nan(jnp.max(records.contact_angle)),
-        min_hip_height=nan(jnp.min(records.min_hip_height)),
+        foot_arc=foot_arc,
+        min_hip_height=min_hip,
         strategy=used,
         strides=strides,
         residual=residual,
@@ -615,63 +758,31 @@ def gait_at(
 
 @cached("gait")
 @eqx.filter_jit
-def solve_gait(
+def _gait_program(
     model, x0, period, tol, max_steps, integrator, root_finder=None, strategy="auto"
 ):
     return gait_at(model, x0, period, tol, max_steps, integrator, root_finder, strategy)
 
 
-@entry_point
-def find_gait(
-    model,
-    guess=None,
-    *,
-    period: int = 1,
-    tol: float = 1e-10,
-    max_steps: int = 40,
-    integrator: Integrator = Integrator(),
-    root_finder: optx.AbstractRootFinder | None = None,
-    strategy: str = "auto",
-    throw: bool = True,
-) -> Gait:
-    """Solve `x = P^k(x)` for a periodic gait with optimistix Newton.
+def solve_gait(
+    model, x0, period, tol, max_steps, integrator, root_finder=None, strategy="auto"
+):
+    """The verified `Gait` from `x0`, by the compiled (stored) gait program.
 
-    **Arguments:**
+    Every caller reaches the program through here with the same eight arguments:
+    a call that left `root_finder` and `strategy` to their defaults would otherwise
+    bind a different signature, and `jit` (and the store) would trace and compile
+    the same program a second time (a 20-40 s compile; `sweep` then `find_gait`
+    did exactly that). The strategies differ only for period 1 (the homotopy's
+    anchor is a period-1 gait), so other periods share the "newton" program."""
+    if period != 1:
+        strategy = "newton"
+    return _gait_program(
+        model, x0, period, tol, max_steps, integrator, root_finder, strategy
+    )
 
-    - `model`: a walker (`SimplestWalker`, `CompassWalker`, `KneedWalker`).
-    - `guess`: section state `(q1, q̇1, q̇2)`, a `Gait`, or a `Simulation` (its final
-      state); `None` uses `model.default_guess()`.
-    - `period`: `k`; period-2, 4, ... gaits are found as fixed points of `P^k`.
-    - `tol`: Newton's absolute and relative tolerance on the section state.
-    - `max_steps`: Newton iterations.
-    - `integrator`: `jaxwalk.Integrator` options of the continuous phases (its
-      `solver` and `stepsize_controller` are diffrax objects).
-    - `root_finder`: an optimistix root finder for `P^k(x) - x = 0`; `None` is
-      `jaxwalk.DampedNewton(rtol=tol, atol=tol)` (Newton with a backtracking line
-      search that also rejects failed strides). With another root finder `tol`
-      still sets the verification threshold.
-    - `strategy`: `"auto"` (Newton from the guess; if that ends in no verified
-      gait, homotopy from the model class's anchor walker, see
-      `AbstractWalker.anchor`), `"newton"` (the guess only) or `"homotopy"`. The
-      gait's `strategy` field says which attempt found it, `strides` how many
-      stride maps the solve evaluated.
-    - `throw`: raise if no verified gait is found; with `throw=False` (for `vmap`) the
-      failure is in `Gait.result` and the gait's float fields are NaN.
 
-    **Returns:** a `Gait`. Float64 is used inside whatever the global JAX setting.
-
-    **Raises:** `ValueError` for a bad `period` or `guess`; `RuntimeError` with the
-    failure's message if `throw=True` and no verified gait was found.
-    """
-    model, x0, args = prepare(model, guess, period, tol, max_steps, integrator)
-    if strategy not in STRATEGIES:
-        raise ValueError(
-            f"unknown strategy {strategy!r}; choose one of {', '.join(STRATEGIES)}"
-        )
-    gait = solve_gait(model, x0, *args, root_finder, strategy)
-    if throw:
-        gait = raise_if_failed(gait)
-    return gait
+solve_gait.uncached = _gait_program.uncached
 
 
 def prepare(model, guess, period, tol, max_steps, integrator):

@@ -91,11 +91,17 @@ class StepRecord(eqx.Module):
     result: RESULTS
 
 
+#: Relative tolerance of the trailing foot's "not into the ground" check after an
+#: impact (times the leg length and the rate scale): the event locates impacts to
+#: `event_tol` = 1e-13 in time, so velocities are resolved to ~1e-10; 1e-9 leaves
+#: a margin above that round-off without admitting a real penetration.
+_CONTACT_TOL = 1e-9
+
+
 def section_to_state(model, x):
-    """Full phase-0 state `(q, q̇)` from a section state `x = (q1, q̇1, q̇2)`."""
-    q = jnp.stack([x[0], -x[0]])
-    qd = jnp.stack([x[1], x[2]])
-    return model.enter(0, q, qd)
+    """Full phase-0 state `(q, q̇)` from a section state `x = (q1, q̇1, q̇2)`
+    (`AbstractWalker.state_from_section`)."""
+    return model.state_from_section(x)
 
 
 def _vector_field(model, phase, n):
@@ -190,7 +196,7 @@ def _impact_is_unilateral(model, pre, post, q, qd, nu, nud, weights):
     _, trailing = jax.jvp(
         lambda s: model.points(post, s)["swing_center"], (nu,), (nud,)
     )
-    scale = 1e-9 * (1.0 + jnp.max(jnp.abs(nud))) * model.length()
+    scale = _CONTACT_TOL * (1.0 + jnp.max(jnp.abs(nud))) * model.length()
     return (impulse_y >= 0) & (trailing[1] >= -scale)
 
 
@@ -259,7 +265,7 @@ def step(model, x, opts, *, dense=False):
         )
         losses.append(loss)
         if swap:
-            section = jnp.stack([nu[0], nud[0], nud[1]])
+            section = model.section_state(nu, nud)
             lifts = _impact_is_unilateral(
                 model, phase, post_phase, q_end, qd_end, nu, nud, w_pre
             )

@@ -11,9 +11,17 @@ from pathlib import Path
 from ._models import MODELS
 from ._presets import gb_female
 
-__all__ = ["load_model", "model_to_dict", "write_json", "write_text"]
+__all__ = [
+    "PRESETS",
+    "base_model",
+    "load_model",
+    "model_to_dict",
+    "write_json",
+    "write_text",
+]
 
-_PRESETS = ("gb-female", "none")
+#: Preset names of `base_model` and parameter files (kneed walker only).
+PRESETS = ("gb-female", "none")
 
 
 def model_to_dict(model) -> dict:
@@ -63,14 +71,7 @@ def load_model(path):
         )
     data = dict(data)
     kind = data.pop("model", "kneed")
-    if kind not in MODELS:
-        raise ValueError(f"'model' must be one of {', '.join(MODELS)}; got {kind!r}")
-    preset = data.pop("preset", "gb-female" if kind == "kneed" else "none")
-    if preset not in _PRESETS or (kind != "kneed" and preset != "none"):
-        raise ValueError(
-            f"'preset' must be one of {', '.join(_PRESETS)} (gb-female only for the "
-            f"kneed model); got {preset!r}"
-        )
+    base = base_model(kind, data.pop("preset", None))
     cls = MODELS[kind]
     names = [f.name for f in dataclasses.fields(cls)]
     unknown = sorted(set(data) - set(names))
@@ -91,13 +92,32 @@ def load_model(path):
         if not math.isfinite(value):
             raise ValueError(f"{name!r} must be finite, got {value!r}")
         values[name] = float(value)
-    if kind == "kneed" and preset == "gb-female":
-        return dataclasses.replace(gb_female(), **values)
     if kind == "simplest" and "slope" not in values:
         raise ValueError(
             "'slope' has no value: the simplest walker needs a slope (rad)"
         )
-    return cls(**values)
+    return dataclasses.replace(base, **values)
+
+
+def base_model(kind="kneed", preset=None):
+    """The walker that a model kind and preset name stand for, before any changes:
+    the kneed walker's `"gb-female"` preset (its default) or `"none"` (the class
+    defaults), and each other class's anchor walker (`AbstractWalker.anchor`).
+
+    **Raises:** `ValueError` for an unknown kind or preset.
+    """
+    if kind not in MODELS:
+        raise ValueError(f"'model' must be one of {', '.join(MODELS)}; got {kind!r}")
+    if preset is None:
+        preset = "gb-female" if kind == "kneed" else "none"
+    if preset not in PRESETS or (kind != "kneed" and preset != "none"):
+        raise ValueError(
+            f"'preset' must be one of {', '.join(PRESETS)} (gb-female only for the "
+            f"kneed model); got {preset!r}"
+        )
+    if kind == "kneed":
+        return gb_female() if preset == "gb-female" else MODELS[kind]()
+    return MODELS[kind].anchor()[0]
 
 
 def write_json(path, data, *, force: bool = False):

@@ -128,7 +128,8 @@ def _equations(model, phase, q, qd):
     return derived_equations(model, phase, q, qd)
 
 
-def solve_gait(model, phase, mass, force):
+def solve_mass(model, phase, mass, force):
+    """`M⁻¹ f` for phase `phase`'s mass matrix."""
     # Rows from separate Lagrangians (singular-perturbation limits) make `M`
     # unsymmetric: those go through LU.
     if model.row_weights(phase) is None:
@@ -192,7 +193,7 @@ def _rows(rows, model, phase, q, qd):
 def accelerations(model, phase, q, qd):
     """Generalised accelerations `q̈ = M⁻¹ f`, rad/s²."""
     mass, force = _equations(model, phase, q, qd)
-    return solve_gait(model, phase, mass, force)
+    return solve_mass(model, phase, mass, force)
 
 
 @eqx.filter_jit
@@ -231,5 +232,5 @@ def impact(model, pre_phase, q, qd):
         grads = jax.vmap(lambda wi: jax.grad(mixed)(zeros, wi))(rows)
         momentum = grads[jnp.arange(nu.shape[0]), jnp.arange(nu.shape[0])]
     mass = mass_matrix(model, post_phase, nu)
-    nud = solve_gait(model, post_phase, mass, momentum)
+    nud = solve_mass(model, post_phase, mass, momentum)
     return nu, nud

@@ -2,7 +2,6 @@
 
 import equinox as eqx
 import jax
-import jax.numpy as jnp
 import jax.tree_util as jtu
 import numpy as np
 import optimistix as optx
@@ -10,6 +9,7 @@ from jaxtyping import Array, Float
 
 from ._cache import cached
 from ._config import entry_point
+from ._find import check_strategy, is_traced, walk_fallback
 from ._gait import (
     FIRST_ORDER,
     Gait,
@@ -18,6 +18,7 @@ from ._gait import (
     raise_if_failed,
 )
 from ._hybrid import Integrator
+from ._misc import nan_where
 
 __all__ = ["OUTPUTS", "Sensitivity", "gait_derivatives", "sensitivity"]
 
@@ -116,9 +117,7 @@ def gait_derivatives(
     grads, (values, gait) = jax.jacfwd(f, has_aux=True)(model)
     # NaN where there is no gait (never a number with a failure code), and the
     # elasticities, here rather than as eager operations after the call.
-    nan = lambda a: jnp.where(gait.ok, a, jnp.nan)  # noqa: E731
-    grads = jtu.tree_map(nan, grads)
-    values = {o: nan(v) for o, v in values.items()}
+    grads, values = nan_where(gait.ok, (grads, values))
     elasticities = {
         o: jtu.tree_map(lambda g, p, v=values[o]: g * p / v, grads[o], model)
         for o in outputs
@@ -162,13 +161,29 @@ def sensitivity(
         raise ValueError(
             f"unknown output {output!r}; choose one of {', '.join(OUTPUTS)}"
         )
+    program, fallback = check_strategy(strategy)
     model, x0, args = prepare(model, guess, period, tol, max_steps, integrator)
     outputs = ("spectral_radius",) if output == "spectral_radius" else FIRST_ORDER
+
     # All first-order outputs share one compiled program; the spectral radius (a
     # second derivative of the stride map) has its own.
-    grads, values, elasticities, gait = gait_derivatives(
-        model, x0, outputs, *args, root_finder, strategy
-    )
+    def solve(m, x, p, prog):
+        prog = prog if p == 1 else "newton"  # (one program: see `solve_gait`)
+        out = gait_derivatives(m, x, outputs, p, *args[1:], root_finder, prog)
+        return out[3], out
+
+    traced = is_traced(model, x0)
+    if program is None and traced:
+        raise ValueError('strategy="walk" needs concrete inputs (it walks on the host)')
+    out = None if program is None else solve(model, x0, *args[:1], program)[1]
+    if fallback and not traced and (out is None or not bool(out[3].ok)):
+        rescued = walk_fallback(model, x0, args, program, solve)
+        if rescued is not None:
+            gait, out = rescued
+            out = (*out[:3], gait)
+        elif out is None:
+            out = solve(model, x0, args[0], "newton")[1]
+    grads, values, elasticities, gait = out
     if throw:
         gait = raise_if_failed(gait)
     return Sensitivity(

@@ -8,8 +8,9 @@ from jaxtyping import Array, Bool, Float
 
 from ._cache import cached
 from ._config import entry_point
-from ._gait import as_guess, canonical_model
+from ._gait import as_guess, canonical_model, horizontal_speed
 from ._hybrid import Integrator, StepRecord, step
+from ._misc import nan_where
 from ._results import RESULTS, first_failure
 
 __all__ = ["Simulation", "simulate", "to_world"]
@@ -79,7 +80,7 @@ def _simulate(model, x0, steps, samples, integrator):
         x, position, t0, alive = carry
         record, sols = step(model, x, integrator, dense=True)
         ok = alive & (record.result == RESULTS.successful)
-        q0 = model.enter(0, jnp.stack([x[0], -x[0]]), jnp.stack([x[1], x[2]]))[0]
+        q0 = model.state_from_section(x)[0]
         anchor = model.points(0, q0)["stance_center"][0]
         ts, qs, qds, pts = [], [], [], {k: [] for k in POINTS}
         start = jnp.asarray(0.0)
@@ -98,15 +99,9 @@ def _simulate(model, x0, steps, samples, integrator):
             qs.append(_pad3(q))
             qds.append(_pad3(qd))
             start = end
-        nan = lambda a: jnp.where(ok, a, jnp.nan)  # noqa: E731
-        out = (
-            nan(jnp.stack(ts)),
-            nan(jnp.stack(qs)),
-            nan(jnp.stack(qds)),
-            {k: nan(jnp.stack(v)) for k, v in pts.items()},
-            record,
-            ok,
-        )
+        dense = (jnp.stack(ts), jnp.stack(qs), jnp.stack(qds))
+        dense += ({k: jnp.stack(v) for k, v in pts.items()},)
+        out = (*nan_where(ok, dense), record, ok)
         x_next = jnp.where(ok, record.section, x)
         carry = (
             x_next,
@@ -120,8 +115,8 @@ def _simulate(model, x0, steps, samples, integrator):
     (x_end, _, _, _), (t, q, qd, pts, records, alive) = jax.lax.scan(
         body, init, None, length=steps
     )
-    speed = jnp.where(
-        alive, records.step_length * jnp.cos(model.slope) / records.step_time, jnp.nan
+    speed = nan_where(
+        alive, horizontal_speed(model, records.step_length, records.step_time)
     )
     result = first_failure(records.result, alive)
     return Simulation(

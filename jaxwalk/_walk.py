@@ -13,8 +13,9 @@ from jaxtyping import Array, Bool, Float, Int
 from ._batch import progress_bar, run_chunked, stack_models
 from ._cache import cached
 from ._config import entry_point
-from ._gait import as_guess, canonical_model
+from ._gait import as_guess, canonical_model, horizontal_speed
 from ._hybrid import Integrator, step
+from ._misc import nan_where
 from ._models._abstract import AbstractWalker
 from ._results import RESULTS, first_failure
 
@@ -134,11 +135,10 @@ def _walk_one(model, x0, steps, transient, max_period, tol, integrator, meter=No
     _, (records, alive) = jax.lax.scan(
         body, (x0, jnp.asarray(True)), None, length=steps
     )
-    nan = lambda a: jnp.where(alive.reshape(-1, *[1] * (a.ndim - 1)), a, jnp.nan)  # noqa: E731
-    sections = nan(records.section)
-    step_time = nan(records.step_time)
-    step_length = nan(records.step_length)
-    speed = step_length * jnp.cos(model.slope) / step_time
+    sections, step_time, step_length = nan_where(
+        alive, (records.section, records.step_time, records.step_length)
+    )
+    speed = horizontal_speed(model, step_length, step_time)
     walked = jnp.sum(alive)
     fell = walked < steps
     kept = sections[transient:]
@@ -149,9 +149,7 @@ def _walk_one(model, x0, steps, transient, max_period, tol, integrator, meter=No
         period = jnp.where(repeats, k, period)
     period = jnp.where(fell, -1, period)
     kt, kl = step_time[transient:], step_length[transient:]
-    mean_speed = jnp.where(
-        fell, jnp.nan, jnp.sum(kl) * jnp.cos(model.slope) / jnp.sum(kt)
-    )
+    mean_speed = nan_where(~fell, horizontal_speed(model, jnp.sum(kl), jnp.sum(kt)))
     result = first_failure(records.result, alive)
     return dict(
         sections=sections,

@@ -51,7 +51,7 @@ for title, (make, lo, hi, unit) in FIGS.items():
     else:
         curves, label = axes.foot_radius_fraction(RADII), "r = {:.2f} L"
     sw = jw.sweep(base, x_axis, curves, gradients=("speed",))
-    dvdx = sw.derivative("speed", x_axis.name, base=base)
+    dvdx = sw.derivative("speed", x_axis.name)
     start = np.where(
         sw.ok[..., None], np.asarray(sw.gait.state), np.asarray(base.default_guess())
     )

@@ -98,6 +98,15 @@ def test_one_program_with_and_without_a_guess(garcia_gait):
     assert g.ok and _cache.COUNTS == before
 
 
+def test_sweep_and_find_gait_share_one_program(garcia_gait):
+    # A one-point sweep solves with the unbatched gait program; it must be the one
+    # `find_gait` runs (the same arguments bound the same way), not a second one.
+    jw.find_gait(jw.SimplestWalker(0.0095), guess=garcia_gait)
+    before = dict(_cache.COUNTS)
+    sw = jw.sweep(jw.SimplestWalker(0.0095), slope=[0.0096], guess=garcia_gait)
+    assert sw.ok.all() and _cache.COUNTS == before
+
+
 def test_stored_program_equals_traced_program(gbt):
     # Same walker, same guess: the program from the cache (compiled once and run
     # from the executable) against the plain traced `eqx.filter_jit` path.

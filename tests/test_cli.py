@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from jaxwalk._cli import main
+from jaxwalk._apps._cli import main
 
 
 def test_gait_default_is_the_gbt_walker(capsys):
@@ -154,3 +154,21 @@ def test_simulate_command_and_more_error_paths(capsys):
     assert "steps must be an integer >= 2" in capsys.readouterr().err
     assert main(["gait", "--set", "foot_radius=2"]) == 2
     assert "foot_radius" in capsys.readouterr().err
+
+
+def test_short_walk_unwritable_out_and_version(capsys, tmp_path):
+    # A few steps (a short film) are classified with the periods they can show:
+    # from Garcia's gait itself, period 1.
+    garcia = "0.2003109004483,-0.19983247293,-0.18400947296"
+    argv = ["walk", "--model", "simplest", "--steps", "6", "--json", "--guess"]
+    assert main([*argv, garcia]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["steps_walked"] == 6 and data["attractor"] == "period-1"
+    # An output file that cannot be written: a message and exit 2, no traceback.
+    missing = tmp_path / "no" / "such" / "folder" / "g.json"
+    argv = ["gait", "--model", "simplest", "--out", str(missing)]
+    assert main(argv) == 2
+    assert "cannot write" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    assert e.value.code == 0 and capsys.readouterr().out.startswith("jaxwalk ")

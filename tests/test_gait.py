@@ -20,16 +20,19 @@ def test_summary_reports_speed_and_stability(gbt_gait):
 
 def test_gbt_period_one_gait_is_the_one_the_walker_walks_near(gbt, gbt_gait):
     # The GB/T preset has (at least) two period-1 gaits. The default guess finds the
-    # one a released walker stays near: 60 steps from it (perturbed by 1e-3) do not
+    # one a released walker stays near: 80 steps from it (perturbed by 1e-3) do not
     # fall, whereas from the other (q1 ≈ 0.676, a saddle with λ ≈ 6.7) it falls.
+    # (Walks of 40 steps: the program find_gait's walk fallback runs.)
     assert abs(float(gbt_gait.state[0]) - 0.7711081) < 1e-6
-    near = jw.simulate(gbt, gbt_gait.state + 1e-3, steps=60, samples=2)
-    assert bool(np.all(np.asarray(near.alive)))
+    near = jw.walk(gbt, gbt_gait.state + 1e-3, steps=40, transient=20)
+    assert not bool(near.fell)
+    near = jw.walk(gbt, near.sections[-1], steps=40, transient=20)
+    assert not bool(near.fell)
     other = jw.find_gait(gbt, guess=[0.676, -2.82, 0.40])
     assert abs(float(other.state[0]) - 0.6757063) < 1e-6
     assert float(other.spectral_radius) > 5
-    far = jw.simulate(gbt, other.state + 1e-3, steps=60, samples=2)
-    assert not bool(np.all(np.asarray(far.alive)))
+    far = jw.walk(gbt, other.state + 1e-3, steps=40, transient=20)
+    assert bool(far.fell)
 
 
 def test_period_two_gait_after_period_doubling():
@@ -63,7 +66,7 @@ def test_failure_raises_with_a_message_or_returns_a_code():
     # The default strategy falls back to the homotopy from the anchor walker (here
     # the walker itself), which finds Garcia's gait from any guess.
     rescued = jw.find_gait(model, guess=bad_guess)
-    assert int(rescued.strategy) == 1
+    assert int(rescued.strategy) == 3
     assert abs(float(rescued.state[0]) - 0.20031090049483) < 1e-9
 
 

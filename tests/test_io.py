@@ -5,7 +5,7 @@ import json
 import pytest
 
 import jaxwalk as jw
-from jaxwalk._cli import main
+from jaxwalk._apps._cli import main
 
 
 def test_round_trip_json_and_toml(tmp_path, gbt):

@@ -14,7 +14,7 @@ import pytest  # noqa: E402
 from PIL import Image  # noqa: E402
 
 import jaxwalk as jw  # noqa: E402
-from jaxwalk._cli import main  # noqa: E402
+from jaxwalk._apps._cli import main  # noqa: E402
 
 
 @pytest.fixture(autouse=True)

@@ -1,13 +1,14 @@
 """The paper's study end to end (small sizes), the correlation statistics and the
 exact derivative along derived axes."""
 
+import equinox as eqx
 import numpy as np
 import pytest
 import scipy.stats
 
 import jaxwalk as jw
-from jaxwalk._cli import main
-from jaxwalk._reproduce import FIGURES, pearson
+from jaxwalk._apps._cli import main
+from jaxwalk._apps._figures import FIGURES, pearson
 
 
 def test_pearson_matches_scipy():
@@ -36,10 +37,13 @@ def test_derivative_along_a_derived_axis_matches_finite_differences(gbt):
     assert sw.ok.all()
     v = np.asarray(sw.gait.speed)[:, 0]
     fd = (v[2] - v[0]) / (2 * h)
-    exact = sw.derivative("speed", "leg_length", base=gbt)[1, 0]
+    exact_grid = sw.derivative("speed", "leg_length", base=gbt)
+    exact = exact_grid[1, 0]
     np.testing.assert_allclose(exact, fd, rtol=1e-6)
+    # The sweep keeps its base walker: base= is optional.
+    np.testing.assert_array_equal(sw.derivative("speed", "leg_length"), exact_grid)
     with pytest.raises(ValueError, match="base="):
-        sw.derivative("speed", "leg_length")
+        eqx.tree_at(lambda s: s.base, sw, None).derivative("speed", "leg_length")
     with pytest.raises(ValueError, match="no gradients"):
         sw.derivative("slope_speed", "leg_length", base=gbt)
 
@@ -75,7 +79,9 @@ def test_reproduce_writes_figures_tables_and_report(study):
     report = (out / "report.md").read_text()
     assert "r = 0.4 × leg = 0.312728 m" in report
     assert "UNSTABLE" in report  # the paper's nominal gait is flip-unstable
-    assert "r = 0.40 m**: no period-1 gait" in report
+    # Under the metres reading the preset's gait family ends (swing foot under the
+    # ground at knee lock); the retries find a fast saddle gait instead.
+    assert "r = 0.40 m**: period-1 gait" in report
     assert "reproduced by the reading **r = 0.4 × leg**" in report
     assert "| foot_radius |" in report
 

@@ -7,21 +7,22 @@ import jaxwalk as jw
 
 def test_walk_from_a_stable_gait_repeats(hsu_chen_gait):
     model = jw.KneedWalker()
-    sim = jw.simulate(model, hsu_chen_gait, steps=4, samples=30)
+    # (6 steps, 30 samples: the GB/T film's shape, so one compiled program.)
+    sim = jw.simulate(model, hsu_chen_gait, steps=6, samples=30)
     assert bool(np.all(np.asarray(sim.alive)))
     # A fixed point repeats: every step equals the gait's step.
     assert np.allclose(sim.steps.step_time, hsu_chen_gait.step_time, atol=1e-9)
     assert np.allclose(sim.speed, hsu_chen_gait.speed, atol=1e-8)
     assert np.allclose(sim.final_state, hsu_chen_gait.state, atol=1e-9)
     # Shapes: steps x phases x samples (x 3 coordinates).
-    assert sim.q.shape == (4, 2, 30, 3) and sim.points["hip"].shape == (4, 2, 30, 2)
+    assert sim.q.shape == (6, 2, 30, 3) and sim.points["hip"].shape == (6, 2, 30, 2)
     # The dense trajectory ends where the record says the phase ended.
     assert np.allclose(sim.t[0, -1, -1], hsu_chen_gait.step_time, atol=1e-12)
 
 
 def test_world_geometry(hsu_chen_gait):
     model = jw.KneedWalker()
-    sim = jw.simulate(model, hsu_chen_gait, steps=3, samples=20)
+    sim = jw.simulate(model, hsu_chen_gait, steps=6, samples=30)
     gamma = float(model.slope)
     pts = {k: np.asarray(v) for k, v in sim.points.items()}
     # The stance foot's arc centre rolls on the slope line (point feet: it is the
@@ -42,7 +43,8 @@ def test_world_geometry(hsu_chen_gait):
 
 def test_a_fall_is_a_result_not_an_exception():
     model = jw.SimplestWalker(0.009)
-    sim = jw.simulate(model, [0.6, -0.1, 0.5], steps=5, samples=5)
+    # (3 steps, the default samples: the shape `jaxwalk simulate --steps 3` runs.)
+    sim = jw.simulate(model, [0.6, -0.1, 0.5], steps=3)
     assert sim.result != jw.RESULTS.successful
     alive = np.asarray(sim.alive)
     assert not alive[0] and np.all(np.isnan(np.asarray(sim.speed)[~alive]))

@@ -1,12 +1,16 @@
 """find_gait's fallbacks and plausibility on real walkers (from
 benchmarks/find_rate.py, seed 1), batched and not."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
+import optimistix as optx
 import pytest
 
 import jaxwalk as jw
+from jaxwalk._find import WALK_STEPS
 
 #: Draw 111 of benchmarks/find_rate.py (seed 1): Newton from its start converges to
 #: a fixed point whose swing foot is under the ground at knee lock; the homotopy
@@ -44,12 +48,120 @@ LYING = jw.KneedWalker(
 )
 
 
+#: Draw 179 of benchmarks/find_rate.py (seed 1): Newton from its start converges to
+#: a fixed point with the stance leg past the plausibility limit (q1 = 1.36 rad);
+#: SciPy's hybr finds a plausible gait (q1 = 1.068 rad) from the same start.
+DEFLATE = jw.KneedWalker(
+    thigh_mass=9.491433370955953,
+    thigh_length=0.32922898631520625,
+    thigh_com=0.18806810192244733,
+    thigh_inertia=0.12998635732526703,
+    shank_mass=1.7281495242001697,
+    shank_length=0.3344622341708909,
+    shank_com=0.16776542966550242,
+    shank_inertia=0.019847976910339078,
+    hip_mass=0.12721546452836185,
+    foot_radius=0.37888174548970743,
+    slope=0.15642664356156405,
+)
+DEFLATE_START = np.array([0.6751483242309307, -2.3425927611601467, 0.91296666470891])
+
+
+def test_deflation_rescues_a_walker_whose_newton_finds_a_non_gait():
+    from jaxwalk._gait import canonical_model, newton, verify_gait
+
+    model = canonical_model(DEFLATE)
+    # Plain Newton (attempt 0) converges, to a root that is not a gait.
+    x, _, (xk, records), result, _ = newton(
+        model, jnp.asarray(DEFLATE_START), 1, 1e-10, 40, jw.Integrator()
+    )
+    assert result == optx.RESULTS.successful
+    code, _ = verify_gait(model, x, records, jnp.max(jnp.abs(xk - x)), 1e-10, 1)
+    assert code == jw.RESULTS.lies_down and float(x[0]) > 1.2
+    g = jw.find_gait(DEFLATE, DEFLATE_START, strategy="newton")
+    assert int(g.strategy) == 1  # deflated Newton from the guess
+    # SciPy's gait (benchmarks/scipy_baseline.py, hybr from the same start).
+    np.testing.assert_allclose(
+        g.state, [1.06777083, -4.67087844, 1.70961874], atol=1e-7
+    )
+    # The multipliers come from the stride map's Jacobian, not the deflated one:
+    # the same as Newton started at the gait itself (no deflation there).
+    again = jw.find_gait(DEFLATE, g.state, strategy="newton")
+    assert int(again.strategy) == 0
+    np.testing.assert_allclose(
+        np.sort_complex(g.multipliers), np.sort_complex(again.multipliers), atol=1e-8
+    )
+
+
+#: Draws 83 and 496 of benchmarks/find_rate.py (seed 1): plain Newton converges to
+#: a root that is not a gait; the deflated solves in the small trust region (83:
+#: p = 1; 496: p = 2 and the restart from its end) reach SciPy's gait (hybr from
+#: the same start).
+RETRIED = {
+    83: (
+        dict(
+            thigh_mass=8.839166680473491,
+            thigh_length=0.3123593875595456,
+            thigh_com=0.1400972155388669,
+            thigh_inertia=0.10331577865124518,
+            shank_mass=2.4637420018706813,
+            shank_length=0.3655775650137162,
+            shank_com=0.17900105545365577,
+            shank_inertia=0.02488835164903699,
+            hip_mass=4.968146564691839,
+            foot_radius=0.4045376412705491,
+            slope=0.1467090794077066,
+        ),
+        [0.581393035136898, -2.0680111030369903, 0.9051219280939435],
+        [1.0743241417868103, -4.081149333646228, 0.9847743298445635],
+        2,
+    ),
+    496: (
+        dict(
+            thigh_mass=9.353734171189211,
+            thigh_length=0.326974496476768,
+            thigh_com=0.24073912678523549,
+            thigh_inertia=0.09685647673072907,
+            shank_mass=2.631932378929007,
+            shank_length=0.3324195136310825,
+            shank_com=0.1623067441795971,
+            shank_inertia=0.01908240098600498,
+            hip_mass=0.0,
+            foot_radius=0.3431672919702102,
+            slope=0.1943913442626959,
+        ),
+        [0.6992582210557857, -2.2795908404569403, 1.3173801733256794],
+        [1.1439198331763107, -5.521001051778368, 2.857199022466169],
+        2,
+    ),
+}
+
+
+@pytest.mark.parametrize("draw", sorted(RETRIED))
+def test_retries_from_the_guess_reach_scipys_gait(draw):
+    fields, start, scipy_state, code = RETRIED[draw]
+    model = jw.KneedWalker(**fields)
+    g = jw.find_gait(model, np.array(start), strategy="newton")
+    assert int(g.strategy) == code, jw.STRATEGY_NAMES[int(g.strategy)]
+    np.testing.assert_allclose(g.state, scipy_state, atol=1e-7)
+
+
 def test_homotopy_rescues_a_walker_newton_cannot_reach(gbt):
-    direct = jw.find_gait(HARD, HARD_START, strategy="newton", throw=False)
-    assert direct.result == jw.RESULTS.foot_below_ground_at_knee_lock
-    g = jw.find_gait(HARD, HARD_START)
-    assert bool(g.ok) and int(g.strategy) == 1
-    assert int(g.strides) > int(direct.strides)
+    from jaxwalk._gait import canonical_model, newton, verify_gait
+
+    # Plain Newton from the start ends at a root whose swing foot is under ground.
+    model = canonical_model(HARD)
+    x, _, (xk, records), _, n = newton(
+        model, jnp.asarray(HARD_START), 1, 1e-10, 40, jw.Integrator()
+    )
+    code, _ = verify_gait(model, x, records, jnp.max(jnp.abs(xk - x)), 1e-10, 1)
+    assert code == jw.RESULTS.foot_below_ground_at_knee_lock
+    g = jw.find_gait(HARD, HARD_START, strategy="homotopy")
+    assert bool(g.ok) and int(g.strategy) == 3
+    assert int(g.strides) > int(n)
+    # (The retries from the guess reach the same gait: `strategy="newton"`.)
+    retried = jw.find_gait(HARD, HARD_START, strategy="newton")
+    np.testing.assert_allclose(retried.state, g.state, atol=1e-8)
     # Independent check: the released walker's stride returns the state.
     again = jw.simulate(HARD, g.state, steps=1, samples=2)
     np.testing.assert_allclose(again.final_state, g.state, atol=1e-9)
@@ -75,10 +187,11 @@ def test_walker_lying_down_is_not_a_gait():
     assert abs(float(g.min_hip_height) - hip) < 1e-12
 
 
-def test_gbt_gait_reports_its_foot_arc(gbt, gbt_gait):
-    # Against a dense simulation: the largest |q1| over the step, and the lowest
-    # hip above the slope, sampled finely, agree with the reported extremes.
-    sim = jw.simulate(gbt, gbt_gait, steps=1, samples=400)
+def test_gbt_gait_reports_its_foot_arc(gbt, gbt_gait, gbt_film):
+    # Against a dense simulation (the film: 6 steps from the gait, 30 samples per
+    # phase, ends included): the largest |q1| over the steps, and the lowest hip
+    # above the slope, agree with the reported extremes.
+    sim = gbt_film
     q1 = np.asarray(sim.q)[..., 0]
     # World (X forward, Y up) back to the slope frame: y = X sin γ + Y cos γ.
     hip = np.asarray(sim.points["hip"])
@@ -89,7 +202,7 @@ def test_gbt_gait_reports_its_foot_arc(gbt, gbt_gait):
 
 
 def test_batched_hard_and_easy_walkers_give_per_point_strategies(gbt):
-    # Under vmap: the easy GB/T walker (Newton), the hard one (homotopy) and the one
+    # Under vmap: the easy GB/T walker (Newton), the hard one (a retry) and the one
     # lying down (a code): no exception, a strategy and a code per point.
     models = [gbt, HARD, LYING]
     starts = [
@@ -104,12 +217,51 @@ def test_batched_hard_and_easy_walkers_give_per_point_strategies(gbt):
 
     gaits = jax.vmap(one)(stacked, jnp.asarray(np.stack(starts)))
     assert np.asarray(gaits.ok).tolist() == [True, True, False]
-    assert np.asarray(gaits.strategy)[:2].tolist() == [0, 1]
     assert bool((gaits.result == jw.RESULTS.lies_down)[2])
     single = jw.find_gait(HARD, HARD_START)
+    # The hard walker needs a retry (not plain Newton); each point its own.
+    assert int(single.strategy) in (1, 2)
+    assert np.asarray(gaits.strategy)[:2].tolist() == [0, int(single.strategy)]
     np.testing.assert_allclose(gaits.state[1], single.state, atol=1e-8)
 
 
 def test_unknown_strategy_is_refused(gbt):
-    with pytest.raises(ValueError, match="unknown strategy 'walk'"):
-        jw.find_gait(gbt, strategy="walk")
+    with pytest.raises(ValueError, match="unknown strategy .bisect."):
+        jw.find_gait(gbt, strategy="bisect")
+
+
+def test_walk_strategy_returns_the_attractor_the_walker_settles_on(gbt):
+    # GB/T at slope 0.19, past the period doubling (0.1843): the period-1 gait is
+    # unstable (ρ = 1.26). Released at the default guess the walker settles within
+    # 40 steps on a stable period-2 gait: strategy="walk" returns that gait.
+    model = dataclasses.replace(gbt, slope=0.19)
+    p1 = jw.find_gait(model)
+    assert p1.period == 1 and not bool(p1.stable)
+    g = jw.find_gait(model, strategy="walk")
+    assert g.period == 2 and bool(g.stable) and int(g.strategy) == 5
+    assert jw.STRATEGY_NAMES[int(g.strategy)] == "the period-k attractor of a walk"
+    # Independent: the plain walk alternates between the gait's two states.
+    w = jw.walk(model, np.asarray(model.default_guess()), steps=40, transient=20)
+    assert int(w.period) == 2
+    last = np.asarray(w.sections)[-2:]
+    assert np.min(np.max(np.abs(last - np.asarray(g.state)), axis=1)) < 1e-6
+    # ... and P²(x) = x by simulation, one step at a time.
+    one = jw.simulate(model, g.state, steps=1, samples=2)
+    two = jw.simulate(model, one.final_state, steps=1, samples=2)
+    assert np.max(np.abs(np.asarray(one.final_state) - np.asarray(g.state))) > 0.05
+    np.testing.assert_allclose(two.final_state, g.state, atol=1e-9)
+
+
+def test_walk_strategy_finds_the_stable_gait_where_newton_finds_another(gbt):
+    # GB/T at slope 0.13 has two period-1 gaits. From this start Newton converges
+    # to the fast unstable one; the released walker walks into the stable one.
+    model = dataclasses.replace(gbt, slope=0.13)
+    start = np.array([0.607508, -2.597013, 0.131208])
+    fast = jw.find_gait(model, start, strategy="newton")
+    assert abs(float(fast.speed) - 1.45496) < 1e-4 and not bool(fast.stable)
+    g = jw.find_gait(model, start, strategy="walk")
+    assert int(g.strategy) == 4 and bool(g.stable) and g.period == 1
+    # The same gait as Newton from the preset's default guess.
+    ref = jw.find_gait(model)
+    np.testing.assert_allclose(g.state, ref.state, atol=1e-8)
+    assert int(g.strides) > WALK_STEPS  # the walk's steps are counted

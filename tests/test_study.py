@@ -7,9 +7,11 @@ import pytest
 
 import jaxwalk as jw
 
-# GB/T sweep: walking points, a foot below ground at knee lock (r = 0.40 m > the
-# 0.344 m shank) and a rejected radius (0.9 m > the 0.78 m leg).
-RADII = [0.30, 0.312728, 0.33, 0.40, 0.9]
+# GB/T sweep: walking points; at r = 0.40 m (> the 0.344 m shank) the warm-started
+# gait's swing foot is under the ground at knee lock, and the deflated retry finds
+# another, fast and unstable, gait; at 0.45 m no gait; a rejected radius (0.9 m >
+# the 0.78 m leg).
+RADII = [0.30, 0.312728, 0.33, 0.40, 0.45, 0.9]
 SLOPES = [0.20, 0.21]
 
 
@@ -25,18 +27,23 @@ def garcia_branch():
 
 def test_sweep_returns_every_point_with_a_code(gbt_sweep):
     s = gbt_sweep
-    assert s.shape == (5, 2)
+    assert s.shape == (6, 2)
     ok = s.ok
-    assert ok[:3].all()
+    assert ok[:4].all() and not ok[4:].any()
     # Never NaN with success, always NaN with failure.
     assert np.isfinite(np.asarray(s.gait.speed)[ok]).all()
     assert np.isnan(np.asarray(s.gait.speed)[~ok]).all()
-    below = s.gait.result == jw.RESULTS.foot_below_ground_at_knee_lock
-    assert np.asarray(below)[3].all()
-    assert np.asarray(s.gait.result == jw.RESULTS.invalid_parameters)[4].all()
-    msgs = np.asarray(s.messages()).reshape(5, 2)
+    # Each point says how it was found: warm-started Newton on the family through
+    # the preset; at r = 0.40 m a retry, onto a fast saddle (|λ| ≈ 7).
+    strategy = np.asarray(s.gait.strategy)
+    assert (strategy[:3] == 0).all() and np.isin(strategy[3], (1, 2)).all()
+    assert (np.asarray(s.gait.speed)[3] > 2.3).all()
+    assert (np.asarray(s.gait.spectral_radius)[3] > 5).all()
+    assert not np.asarray(s.gait.result == jw.RESULTS.successful)[4].any()
+    assert np.asarray(s.gait.result == jw.RESULTS.invalid_parameters)[5].all()
+    msgs = np.asarray(s.messages()).reshape(6, 2)
     assert all(
-        "foot_radius" in m and "thigh_length + shank_length" in m for m in msgs[4]
+        "foot_radius" in m and "thigh_length + shank_length" in m for m in msgs[5]
     )
 
 
@@ -63,12 +70,12 @@ def test_sweep_gradients_equal_sensitivity(gbt, gbt_sweep, gbt_gait):
             getattr(sens.gradient, name),
             rtol=1e-7,
         )
-    assert np.isnan(s.gradients["speed"].foot_radius[3:]).all()
+    assert np.isnan(s.gradients["speed"].foot_radius[4:]).all()
 
 
 def test_sweep_table_and_csv(gbt_sweep, tmp_path):
     df = gbt_sweep.to_dataframe()
-    assert len(df) == 10
+    assert len(df) == 12
     assert {"foot_radius [m]", "slope [rad]", "speed [m/s]", "stable", "result"} <= set(
         df.columns
     )
@@ -125,7 +132,7 @@ def test_derived_axes_keep_the_body_consistent(gbt):
 
 
 def test_foot_radius_fraction_applies_after_leg_scaling(gbt):
-    from jaxwalk._sweep import _build
+    from jaxwalk._sweep._scheduler import _build
 
     axes = (jw.axes.foot_radius_fraction([0.4]), jw.axes.leg_length([0.9]))
     (m,), errors = _build(gbt, axes, (1, 1))
@@ -223,17 +230,22 @@ def test_gbt_fold_matches_brute_force(gbt):
     assert grid[k - 1] <= fold <= grid[k]
 
 
-def test_sweep_stability_gradient_equals_sensitivity():
+def test_sweep_stability_gradient_equals_sensitivity(gbt, gbt_gait):
+    # The GB/T walker (the programs test_sensitivity and gbt_sweep compile).
     s = jw.sweep(
-        jw.SimplestWalker(0.009),
-        slope=[0.009, 0.010, 0.011],
+        gbt,
+        slope=[0.19, 0.20, 0.21],
+        guess=gbt_gait,
         gradients=("speed", "spectral_radius"),
     )
     assert s.ok.all()
-    ref = jw.sensitivity(jw.SimplestWalker(0.010), "spectral_radius")
-    np.testing.assert_allclose(
-        s.gradients["spectral_radius"].slope[1], ref.gradient.slope, rtol=1e-7
-    )
+    ref = jw.sensitivity(gbt, "spectral_radius", guess=gbt_gait)
+    for name in ("slope", "foot_radius", "shank_length"):
+        np.testing.assert_allclose(
+            getattr(s.gradients["spectral_radius"], name)[1],
+            getattr(ref.gradient, name),
+            rtol=1e-7,
+        )
     assert "d_spectral_radius/d_slope" in s.to_dataframe().columns
 
 

@@ -155,6 +155,23 @@ class AbstractWalker(eqx.Module):
     def swap_permutation(self) -> tuple[int, ...]:
         """Body order after a leg swap, in terms of the pre-swap order."""
 
+    def state_from_section(self, x: jax.Array):
+        """Phase 0's full state `(q, q̇)` at a section state `x = (q1, q̇1, q̇2)`.
+
+        The section is the instant after heel strike, where (for the two-legged
+        walkers here) the legs are symmetric about the slope normal, so the swing
+        leg's angle is `-q1` and `x` holds the stance angle and both legs' rates.
+        A walker with another section overrides this and `section_state`.
+        """
+        q = jnp.stack([x[0], -x[0]])
+        qd = jnp.stack([x[1], x[2]])
+        return self.enter(0, q, qd)
+
+    def section_state(self, q: jax.Array, qd: jax.Array) -> jax.Array:
+        """The section state `(q1, q̇1, q̇2)` of the post-heel-strike coordinates
+        `(q, q̇)` of the impact model (the inverse of `state_from_section`)."""
+        return jnp.stack([q[0], qd[0], qd[1]])
+
     def equations_of_motion(self, phase: int, q: jax.Array, qd: jax.Array):
         """`(M, f)` of `M q̈ = f` in closed form, or `None` to derive them.
 

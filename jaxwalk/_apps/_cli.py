@@ -1,6 +1,7 @@
 """The `jaxwalk` command: gaits, sensitivities and walks from a terminal."""
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import os
@@ -8,11 +9,12 @@ import sys
 
 import numpy as np
 
-from ._models import MODELS
+from .._find import STRATEGIES
+from .._gait import STRATEGY_NAMES
+from .._io import PRESETS, base_model
+from .._models import MODELS
 
 __all__ = ["main"]
-
-PRESETS = ("gb-female", "none")
 
 
 class UserError(Exception):
@@ -23,15 +25,12 @@ def _build_model(args):
     import jaxwalk as jw
 
     if args.params is not None:
-        try:
-            model = jw.load_model(args.params)
-        except ValueError as e:
-            raise UserError(str(e)) from None
-    elif args.model == "kneed" and args.preset == "none":
-        model = jw.KneedWalker()  # the Hsu Chen defaults
+        model = jw.load_model(args.params)
     else:
-        # Each class's anchor walker: GB/T (kneed), Bhounsule (compass), Garcia.
-        model, _ = MODELS[args.model].anchor()
+        # The kneed walker's preset; each other class's anchor walker (Bhounsule's
+        # compass walker, Garcia's simplest walker at slope 0.009).
+        preset = args.preset if args.model == "kneed" else None
+        model = base_model(args.model, preset)
     fields = [f.name for f in dataclasses.fields(model)]
     changes = {}
     for item in args.set or []:
@@ -48,10 +47,7 @@ def _build_model(args):
             changes[name] = float(value)
         except ValueError:
             raise UserError(f"--set {name}: {value!r} is not a number") from None
-    try:
-        return dataclasses.replace(model, **changes) if changes else model
-    except ValueError as e:
-        raise UserError(str(e)) from None
+    return dataclasses.replace(model, **changes) if changes else model
 
 
 def _jsonable(x):
@@ -79,9 +75,22 @@ def _gait_dict(gait):
         "foot_arc_rad": float(gait.foot_arc),
         "min_hip_height_m": float(gait.min_hip_height),
         "residual": float(gait.residual),
-        "strategy": ["newton", "homotopy"][int(gait.strategy)],
+        "strategy": STRATEGY_NAMES[int(gait.strategy)],
         "strides": int(gait.strides),
     }
+
+
+@contextlib.contextmanager
+def _writing(path):
+    """An unwritable or existing output file is the user's error (exit 2)."""
+    try:
+        yield
+    except FileExistsError as e:
+        raise UserError(str(e)) from None
+    except OSError as e:
+        raise UserError(
+            f"cannot write {str(path)!r}: {e.strerror or e}; choose a writable path"
+        ) from None
 
 
 def _write_out(args, data):
@@ -89,10 +98,8 @@ def _write_out(args, data):
 
     if args.out is None:
         return
-    try:
+    with _writing(args.out):
         jw.write_json(args.out, data, force=args.force)
-    except FileExistsError as e:
-        raise UserError(str(e)) from None
 
 
 def _no_gait(gait, args):
@@ -100,10 +107,11 @@ def _no_gait(gait, args):
 
     print(
         f"No verified gait: {jw.RESULTS[gait.result]}\n"
-        f"Tried Newton from {'the default guess' if args.guess is None else args.guess}"
+        f"Tried strategy {args.strategy!r} from "
+        f"{'the default guess' if args.guess is None else args.guess}"
         f" (period {args.period}). Next: pass --guess Q1,Q1DOT,Q2DOT (e.g. a state "
-        "from `jaxwalk walk`), try a nearby slope with --set slope=..., or "
-        "--period 2.",
+        "from `jaxwalk walk`), try a nearby slope with --set slope=..., "
+        "--strategy auto, or --period 2.",
         file=sys.stderr,
     )
     return 1
@@ -157,29 +165,10 @@ def _cmd_sensitivity(args, model):
     if sens.gait.result != jw.RESULTS.successful:
         return _no_gait(sens.gait, args)
     rows = [{"field": f, "derivative": d, "elasticity": e} for f, d, e in sens.table()]
-    _write_out(
-        args,
-        {
-            "model": jw.model_to_dict(model),
-            "output": args.output,
-            "value": float(sens.value),
-            "rows": rows,
-        },
-    )
+    data = {"output": args.output, "value": float(sens.value), "rows": rows}
+    _write_out(args, {"model": jw.model_to_dict(model), **data})
     if args.json:
-        print(
-            json.dumps(
-                {
-                    "output": args.output,
-                    "value": float(sens.value),
-                    "rows": [
-                        {"field": f, "derivative": d, "elasticity": e}
-                        for f, d, e in sens.table()
-                    ],
-                },
-                indent=2,
-            )
-        )
+        print(json.dumps(data, indent=2))
     else:
         print(sens)
     return 0
@@ -188,10 +177,7 @@ def _cmd_sensitivity(args, model):
 def _cmd_simulate(args, model):
     import jaxwalk as jw
 
-    try:
-        sim = jw.simulate(model, _parse_guess(args.guess), steps=args.steps)
-    except ValueError as e:
-        raise UserError(str(e)) from None
+    sim = jw.simulate(model, _parse_guess(args.guess), steps=args.steps)
     table = sim.table()
     if args.json:
         print(
@@ -229,10 +215,8 @@ def _parse_values(text, flag):
 def _write_csv(args, obj):
     if getattr(args, "csv", None) is None:
         return
-    try:
+    with _writing(args.csv):
         obj.to_csv(args.csv, force=args.force)
-    except FileExistsError as e:
-        raise UserError(str(e)) from None
 
 
 def _cmd_sweep(args, model):
@@ -248,17 +232,14 @@ def _cmd_sweep(args, model):
         axes[name.strip()] = _parse_values(values, "--axis")
     if not axes:
         raise UserError("sweep needs at least one --axis NAME=START:STOP:N")
-    try:
-        sw = jw.sweep(
-            model,
-            guess=_parse_guess(args.guess),
-            period=args.period,
-            gradients=("speed",) if args.gradients else False,
-            progress=None,
-            **axes,
-        )
-    except ValueError as e:
-        raise UserError(str(e)) from None
+    sw = jw.sweep(
+        model,
+        guess=_parse_guess(args.guess),
+        period=args.period,
+        gradients=("speed",) if args.gradients else False,
+        progress=None,
+        **axes,
+    )
     _write_csv(args, sw)
     df = sw.to_dataframe()
     if args.json:
@@ -294,12 +275,19 @@ def _cmd_walk(args, model):
             raise UserError(f"{args.animate!r} exists; pass --force to overwrite it")
         if args.animate_steps < 1:
             raise UserError("--animate-steps must be >= 1")
-    try:
-        w = jw.walk(
-            model, start, steps=args.steps, transient=args.transient, progress=None
-        )
-    except ValueError as e:
-        raise UserError(str(e)) from None
+    # A short walk (a film of a few steps) still gets a classification: the
+    # longest period looked for shrinks to what the kept steps can show (walk
+    # needs more than 2 x max_period of them).
+    transient = args.steps // 2 if args.transient is None else args.transient
+    max_period = max(1, min(8, (args.steps - transient - 1) // 2))
+    w = jw.walk(
+        model,
+        start,
+        steps=args.steps,
+        transient=transient,
+        max_period=max_period,
+        progress=None,
+    )
     if args.animate is not None:
         import matplotlib
 
@@ -312,10 +300,7 @@ def _cmd_walk(args, model):
                 file=sys.stderr,
             )
         else:
-            try:
-                jw.plot.animate(sim, model, args.animate, fps=args.fps)
-            except ValueError as e:
-                raise UserError(str(e)) from None
+            jw.plot.animate(sim, model, args.animate, fps=args.fps)
             n = len(jw.plot.frames(sim, model, fps=args.fps))
             steps = int(np.sum(np.asarray(sim.alive)))
             print(f"wrote {args.animate} ({steps} steps, {n} frames)", file=sys.stderr)
@@ -339,25 +324,22 @@ def _cmd_bifurcation(args, model):
     import jaxwalk as jw
 
     values = _parse_values(args.values, "--values")
-    try:
-        b = jw.bifurcation(
-            model,
-            args.parameter,
-            values,
-            steps=args.steps,
-            transient=args.transient,
-            guess=_parse_guess(args.guess),
-            progress=None,
-        )
-    except ValueError as e:
-        raise UserError(str(e)) from None
+    b = jw.bifurcation(
+        model,
+        args.parameter,
+        values,
+        steps=args.steps,
+        transient=args.transient,
+        guess=_parse_guess(args.guess),
+        progress=None,
+    )
     if args.plot:
         import matplotlib
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        from . import plot
+        from .. import plot
 
         ax = plot.bifurcation(b)
         if os.path.exists(args.plot) and not args.force:
@@ -392,7 +374,7 @@ def _cmd_bifurcation(args, model):
 def _cmd_reproduce(args):
     import jaxwalk as jw
 
-    try:
+    with _writing(args.out):
         s = jw.reproduce(
             args.out,
             points=args.points,
@@ -401,14 +383,12 @@ def _cmd_reproduce(args):
             force=args.force,
             progress=None,
         )
-    except (FileExistsError, ValueError) as e:
-        raise UserError(str(e)) from None
     print(f"wrote {len(s['files'])} files to {args.out}; see {args.out}/report.md")
     return 0
 
 
 def _cmd_cache(args):
-    from . import _cache
+    from .. import _cache
 
     if args.action == "clear":
         n = _cache.clear_cache()
@@ -429,6 +409,9 @@ def _parser():
         prog="jaxwalk",
         description="Passive dynamic walkers: gaits, stability and exact sensitivities.",
     )
+    from .. import __version__
+
+    p.add_argument("--version", action="version", version=f"jaxwalk {__version__}")
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--model", choices=MODELS, default="kneed")
     common.add_argument(
@@ -448,10 +431,11 @@ def _parser():
     common.add_argument("--period", type=int, default=1)
     common.add_argument(
         "--strategy",
-        choices=("auto", "newton", "homotopy"),
+        choices=STRATEGIES,
         default="auto",
         help="how find_gait searches: Newton from the guess, then homotopy from "
-        "the anchor walker (auto), or only one of them",
+        "the anchor walker, then Newton from a walk of the released walker (auto), "
+        "or only one of them",
     )
     common.add_argument("--json", action="store_true", help="machine-readable output")
     common.add_argument(
@@ -547,7 +531,9 @@ def main(argv=None):
             "bifurcation": _cmd_bifurcation,
         }[args.command]
         return command(args, model)
-    except UserError as e:
+    except (UserError, ValueError) as e:
+        # jaxwalk's functions raise ValueError only for bad input, with a message
+        # that says what to change: the command reports it without a traceback.
         print(f"jaxwalk: error: {e}", file=sys.stderr)
         return 2
 

@@ -1,0 +1,99 @@
+"""The batched gait programs and how points are fed to them (padded chunks, devices)."""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import jax.tree_util as jtu
+import numpy as np
+
+from .._batch import run_chunked, take
+from .._gait import solve_gait
+from .._sensitivity import gait_derivatives
+
+__all__ = ["solve_many", "gradients_many", "device_count", "round_up", "SERIAL_MAX"]
+
+
+# The batched kernels are not stored: jaxlib 0.10.2 crashed (segfault) serialising
+# the batched spectral-radius gradient, and a sweep amortises its compile anyway.
+@eqx.filter_jit
+def _solve_batch(models, x0s, period, tol, max_steps, integrator, strategy):
+    return jax.vmap(
+        lambda m, x: solve_gait(
+            m, x, period, tol, max_steps, integrator, None, strategy
+        )
+    )(models, x0s)
+
+
+@eqx.filter_jit
+def _derivative_batch(models, x0s, outputs, period, tol, max_steps, integrator):
+    # Gradients start from verified gait states: Newton alone, no fallback loop
+    # in the program.
+    return jax.vmap(
+        lambda m, x: gait_derivatives(
+            m, x, outputs, period, tol, max_steps, integrator, None, "newton"
+        )
+    )(models, x0s)
+
+
+def device_count(devices):
+    if devices is None:
+        return len(jax.devices())
+    if not isinstance(devices, int) or devices < 1:
+        raise ValueError(f"devices must be a positive integer or None, got {devices!r}")
+    if devices > len(jax.devices()):
+        raise ValueError(
+            f"devices={devices} but JAX sees {len(jax.devices())} device(s); on a CPU "
+            "set XLA_FLAGS=--xla_force_host_platform_device_count=N before importing jax."
+        )
+    return devices
+
+
+def round_up(n, k):
+    return ((n + k - 1) // k) * k
+
+
+#: Up to this many points are solved one by one with the unbatched (shared) solver;
+#: more go through the fixed-size batched one. Every batch has the same shape, so a
+#: sweep compiles once whatever its front sizes.
+SERIAL_MAX = 2
+
+
+def solve_many(
+    models, x0s, args, *, batch_size, n_devices=1, progress=None, strategy="auto"
+):
+    """Gaits for stacked `models` from guesses `x0s` `(n, 3)`: a NumPy `Gait` `(n, ...)`.
+
+    One point runs the unbatched solver (shared with `find_gait`); more run in
+    padded chunks of `batch_size` under one compiled `vmap`.
+    """
+    n = len(x0s)
+    if n <= SERIAL_MAX:
+        outs = []
+        for i in range(n):
+            out = solve_gait(
+                take(models, i), jnp.asarray(x0s[i]), *args, None, strategy
+            )
+            outs.append(jtu.tree_map(lambda a: np.asarray(a)[None], out))
+            if progress is not None:
+                progress.update(1)
+        return jtu.tree_map(lambda *xs: np.concatenate(xs), *outs)
+    return run_chunked(
+        lambda m, x: _solve_batch(m, x, *args, strategy),
+        (models, x0s),
+        n,
+        batch_size=round_up(batch_size, n_devices),
+        n_devices=n_devices,
+        progress=progress,
+    )
+
+
+def gradients_many(models, x0s, outputs, args, *, batch_size, n_devices=1):
+    """`(gradients, values, elasticities, gait)` of `gait_derivatives` at stacked models
+    (first-order outputs), NumPy, in padded batches."""
+    return run_chunked(
+        lambda m, x: _derivative_batch(m, x, outputs, *args),
+        (models, x0s),
+        len(x0s),
+        batch_size=round_up(batch_size, n_devices),
+        n_devices=n_devices,
+    )

@@ -1,0 +1,387 @@
+"""`sweep`: the grid's walkers, solved in fronts of warm starts from the point
+nearest the base walker, failed points retried from verified neighbours."""
+
+import functools
+import itertools
+import math
+
+import equinox as eqx
+import jax.numpy as jnp
+import jax.tree_util as jtu
+import numpy as np
+
+from .._axes import Axis, as_axis
+from .._batch import progress_bar, stack_models, take
+from .._config import entry_point
+from .._find import FROM_WALK, check_strategy, walk_starts
+from .._gait import FIRST_ORDER, as_guess, canonical_model, solve_gait
+from .._hybrid import Integrator
+from .._results import RESULTS, code, from_code, is_successful
+from .._sensitivity import OUTPUTS
+from ._gradients import grid_gradients
+from ._kernels import device_count, solve_many
+from ._table import Sweep
+
+__all__ = ["sweep"]
+
+
+def _build(model, axes, shape):
+    """Every grid point's walker (C order) and the message of any rejected one."""
+    ordered = sorted(range(len(axes)), key=lambda i: axes[i].order)
+    models, errors = [], []
+    for index in itertools.product(*[range(s) for s in shape]):
+        m = model
+        try:
+            for i in ordered:
+                m = axes[i].apply(m, float(axes[i].values[index[i]]))
+            errors.append("")
+        except ValueError as e:
+            m = model
+            errors.append(f"{RESULTS[RESULTS.invalid_parameters]} {e}")
+        models.append(canonical_model(m))
+    return models, errors
+
+
+def _nearest(models_stacked, model, valid):
+    """Index of the valid grid point closest to `model` (relative parameter distance)."""
+    dist = np.zeros(len(valid))
+    for name in model.__dataclass_fields__:
+        p0 = float(getattr(model, name))
+        p = np.asarray(getattr(models_stacked, name))
+        dist += ((p - p0) / max(abs(p0), 1e-3)) ** 2
+    dist[~valid] = np.inf
+    return int(np.argmin(dist))
+
+
+def _neighbours(flat, shape):
+    idx = np.unravel_index(flat, shape)
+    for k in range(len(shape)):
+        for d in (-1, 1):
+            j = list(idx)
+            j[k] += d
+            if 0 <= j[k] < shape[k]:
+                yield int(np.ravel_multi_index(j, shape))
+
+
+class _Store:
+    """Host-side results of every point, filled front by front."""
+
+    def __init__(self, n):
+        self.n = n
+        self.chunks = []
+        self.where = np.full((n, 2), -1)
+        self.state = np.full((n, 3), np.nan)
+        self.ok = np.zeros(n, dtype=bool)
+
+    def add(self, index, gait):
+        c = len(self.chunks)
+        self.chunks.append(gait)
+        codes = code(gait.result)
+        for row, i in enumerate(index):
+            self.where[i] = (c, row)
+            self.ok[i] = codes[row] == code(RESULTS.successful)
+            self.state[i] = np.asarray(gait.state)[row]
+
+    def gather(self):
+        # Points never solved (rejected parameters) take an unsolved stand-in.
+        all_rows = jtu.tree_map(lambda *xs: np.concatenate(xs), *self.chunks)
+        offsets = np.cumsum([0] + [len(c.state) for c in self.chunks])
+        rows = offsets[self.where[:, 0]] + self.where[:, 1]
+        return take(all_rows, rows)
+
+
+@entry_point
+def sweep(
+    model,
+    *axes: Axis,
+    guess=None,
+    period: int = 1,
+    gradients=False,
+    tol: float = 1e-10,
+    max_steps: int = 40,
+    batch_size: int = 16,
+    integrator: Integrator = Integrator(),
+    devices: int | None = None,
+    progress: bool | None = False,
+    strategy: str = "auto",
+    **fields,
+) -> Sweep:
+    """Gaits (and optionally exact gradients) on a grid of parameter values.
+
+    `sweep(model, foot_radius=np.linspace(0.3, 0.34, 5), slope=[0.2, 0.21])` solves
+    the 5 × 2 grid. Positional arguments are derived axes from `jaxwalk.axes`
+    (`shank_length`, `shank_ratio`, `leg_length`, `foot_radius_fraction`); keywords
+    are model fields or derived-axis names. Grid dimensions follow the order given.
+
+    Each point is warm-started from a solved neighbour's gait: the grid is solved
+    in fronts of increasing distance from the point nearest `model` (which starts
+    from `guess`), each front as one `vmap`-batched Newton solve; failed points are
+    retried from any neighbour that walks. A point never raises: its `gait.result`
+    says what happened.
+
+    **Arguments:** `period`, `tol`, `max_steps`, `integrator` as in `find_gait`
+    (the same defaults, so the sweep and `find_gait` share compiled programs;
+    warm starts converge in 3-6 Newton steps);
+    `gradients`: `True` for d/d(field) of every first-order output (`speed`,
+    `slope_speed`, `step_time`, `step_length`, `froude`), or a tuple of names from
+    `jaxwalk.OUTPUTS` (add `"spectral_radius"` for the stability gradient, computed
+    point by point with `sensitivity`'s program);
+    `batch_size`: points per compiled batch (a multiple of the device count);
+    `devices`: shard each batch across this many devices (default all);
+    `progress`: show a progress bar (`None`: only on a terminal);
+    `strategy`: as in `find_gait`; with the walk fallback (`"auto"`, `"walk"`),
+    points still without a gait after the neighbour retries walk from their warm
+    starts (one batched walk) and Newton restarts from each walk's closest return
+    (a grid keeps one `period`: no period-k switch).
+
+    **Returns:** a `Sweep` (`.to_dataframe()`, `.to_csv(path)`).
+    """
+    if not isinstance(period, int | np.integer) or period < 1:
+        raise ValueError(f"period must be a positive integer, got {period!r}")
+    if not isinstance(batch_size, int | np.integer) or batch_size < 1:
+        raise ValueError(f"batch_size must be a positive integer, got {batch_size!r}")
+    model = canonical_model(model)
+    all_axes = [
+        as_axis(model, None, a) if isinstance(a, Axis) else _bad_axis(a) for a in axes
+    ]
+    all_axes += [as_axis(model, k, v) for k, v in fields.items()]
+    if not all_axes:
+        raise ValueError(
+            "sweep needs at least one axis, e.g. sweep(model, slope=[0.2, 0.21])"
+        )
+    names = [a.name for a in all_axes]
+    if len(set(names)) != len(names):
+        raise ValueError(f"each axis may appear once; got {names}")
+    outputs = _outputs(gradients)
+    program, fallback = check_strategy(strategy)
+    # (strategy="walk": the fronts still solve by Newton from their warm starts.)
+    program = program or "newton"
+    solve = functools.partial(solve_many, strategy=program)
+    n_dev = device_count(devices)
+    args = (int(period), float(tol), int(max_steps), integrator)
+    shape = tuple(len(a.values) for a in all_axes)
+    values = [a.values for a in all_axes]
+    n = math.prod(shape)
+    models, errors = _build(model, all_axes, shape)
+    stacked = stack_models(models)
+    valid = np.array([e == "" for e in errors])
+    bar = progress_bar(progress, n, desc="sweep", unit="gait")
+
+    store = _Store(n)
+    # The base walker's own gait seeds the grid point nearest to it.
+    x_guess = np.asarray(as_guess(model, guess))
+    if valid.any():
+        anchor = _nearest(stacked, model, valid)
+        base = solve_gait(model, jnp.asarray(x_guess), *args, None, program)
+        if bool(is_successful(base.result)):
+            x_guess = np.asarray(base.state)
+        first = solve(
+            take(stacked, [anchor]),
+            x_guess[None],
+            args,
+            batch_size=batch_size,
+            n_devices=n_dev,
+            progress=bar,
+        )
+        store.add([anchor], first)
+        if not store.ok[anchor]:
+            retry = np.asarray(models[anchor].default_guess())[None]
+            store.add(
+                [anchor],
+                solve(
+                    take(stacked, [anchor]),
+                    retry,
+                    args,
+                    batch_size=batch_size,
+                    n_devices=n_dev,
+                ),
+            )
+        # Fronts of growing Manhattan distance from the anchor.
+        grid_idx = np.stack(np.unravel_index(np.arange(n), shape), axis=-1)
+        dist = np.abs(grid_idx - grid_idx[anchor]).sum(axis=-1)
+        for d in range(1, int(dist.max()) + 1):
+            front = [i for i in np.flatnonzero(dist == d) if valid[i]]
+            if not front:
+                continue
+            x0 = np.stack(
+                [_start(i, store, shape, dist, models, values) for i in front]
+            )
+            store.add(
+                front,
+                solve(
+                    take(stacked, front),
+                    x0,
+                    args,
+                    batch_size=batch_size,
+                    n_devices=n_dev,
+                    progress=bar,
+                ),
+            )
+        _retry(store, stacked, valid, shape, solve, args, batch_size, n_dev)
+        if fallback and _walk_fallback(
+            store,
+            stacked,
+            valid,
+            shape,
+            dist,
+            models,
+            values,
+            solve,
+            args,
+            batch_size,
+            n_dev,
+        ):
+            _retry(store, stacked, valid, shape, solve, args, batch_size, n_dev)
+    # Rejected parameter values: a NaN gait with invalid_parameters, never solved.
+    bad = np.flatnonzero(~valid)
+    if len(bad):
+        # Any solved row gives the shapes; it is blanked to NaN by `_as_invalid`.
+        if store.chunks:
+            template = take(store.chunks[0], [0])
+        else:
+            template = jtu.tree_map(
+                lambda a: np.asarray(a)[None],
+                solve_gait(
+                    model, jnp.asarray(as_guess(model, guess)), *args, None, program
+                ),
+            )
+        stand_in = jtu.tree_map(lambda a: np.repeat(a, len(bad), 0), template)
+        stand_in = _as_invalid(stand_in)
+        store.add(list(bad), stand_in)
+    if bar is not None:
+        bar.close()
+    gait = store.gather()
+    grads = None
+    if outputs:
+        grads = grid_gradients(
+            stacked, gait, store.ok, outputs, args, batch_size, n_dev
+        )
+    reshape = lambda a: np.reshape(a, shape + np.shape(a)[1:])  # noqa: E731
+    return Sweep(
+        axes=tuple(all_axes),
+        shape=shape,
+        models=jtu.tree_map(reshape, stacked),
+        gait=jtu.tree_map(reshape, gait),
+        gradients=None if grads is None else jtu.tree_map(reshape, grads),
+        errors=np.asarray(errors, dtype=str),
+        outputs=outputs,
+        base=model,
+    )
+
+
+def _bad_axis(a):
+    raise TypeError(
+        f"positional sweep arguments must be jaxwalk.axes objects, got {type(a).__name__}; "
+        "pass model fields as keywords, e.g. sweep(model, slope=[0.2, 0.21])."
+    )
+
+
+def _outputs(gradients):
+    if gradients is False or gradients is None:
+        return ()
+    if gradients is True:
+        return FIRST_ORDER
+    outs = (gradients,) if isinstance(gradients, str) else tuple(gradients)
+    for o in outs:
+        if o not in OUTPUTS:
+            raise ValueError(
+                f"unknown gradient output {o!r}; choose from {', '.join(OUTPUTS)}"
+            )
+    return outs
+
+
+def _start(i, store, shape, dist, models, values):
+    """Warm start of point `i`: a secant extrapolation from two verified points in
+    line behind it, else a verified neighbour closer to the anchor, else any verified
+    neighbour, else the model's default guess."""
+    idx = np.unravel_index(i, shape)
+    nbrs = sorted(_neighbours(i, shape), key=lambda j: dist[j])
+    for j in nbrs:
+        if not store.ok[j]:
+            continue
+        jdx = np.unravel_index(j, shape)
+        k = int(np.flatnonzero(np.subtract(idx, jdx))[0])
+        back = list(jdx)
+        back[k] += jdx[k] - idx[k]
+        if 0 <= back[k] < shape[k]:
+            b = int(np.ravel_multi_index(back, shape))
+            if store.ok[b]:
+                v = values[k]
+                w = (v[idx[k]] - v[jdx[k]]) / (v[jdx[k]] - v[back[k]])
+                return store.state[j] + w * (store.state[j] - store.state[b])
+        return store.state[j]
+    return np.asarray(models[i].default_guess())
+
+
+def _retry(store, stacked, valid, shape, solve, args, batch_size, n_dev):
+    """Re-solve failed points from newly verified neighbours until nothing changes."""
+    tried = set()
+    while True:
+        todo, x0 = [], []
+        for i in np.flatnonzero(valid & ~store.ok):
+            for j in _neighbours(i, shape):
+                if store.ok[j] and (i, j) not in tried:
+                    tried.add((i, j))
+                    todo.append(int(i))
+                    x0.append(store.state[j])
+                    break
+        if not todo:
+            return
+        out = solve(
+            take(stacked, todo),
+            np.stack(x0),
+            args,
+            batch_size=batch_size,
+            n_devices=n_dev,
+        )
+        good = np.flatnonzero(np.asarray(is_successful(out.result)))
+        if len(good) == 0:
+            return
+        store.add([todo[k] for k in good], take(out, good))
+
+
+def _walk_fallback(
+    store, stacked, valid, shape, dist, models, values, solve, args, batch_size, n_dev
+):
+    """`find_gait`'s walk fallback, batched, on the points still without a gait:
+    each released at its warm start walks (one batched walk), then Newton from each
+    walk's closest return. Returns whether any point gained a verified gait."""
+    todo = np.flatnonzero(valid & ~store.ok)
+    if len(todo) == 0:
+        return False
+    starts = np.stack([_start(i, store, shape, dist, models, values) for i in todo])
+    period, _, _, integrator = args
+    closest, _, _, walked = walk_starts(
+        take(stacked, todo),
+        starts,
+        period=period,
+        integrator=integrator,
+        batch_size=batch_size,
+    )
+    out = solve(
+        take(stacked, todo), closest, args, batch_size=batch_size, n_devices=n_dev
+    )
+    good = np.flatnonzero(np.asarray(is_successful(out.result)))
+    if len(good) == 0:
+        return False
+    part = take(out, good)
+    part = eqx.tree_at(lambda g: g.strategy, part, np.full(len(good), FROM_WALK))
+    part = eqx.tree_at(
+        lambda g: g.strides, part, np.asarray(part.strides) + walked[good]
+    )
+    store.add([int(todo[k]) for k in good], part)
+    return True
+
+
+def _as_invalid(gait):
+    invalid = from_code(
+        np.full(code(gait.result).shape, code(RESULTS.invalid_parameters))
+    )
+
+    def nanify(a):
+        inexact = np.issubdtype(np.asarray(a).dtype, np.inexact)
+        return np.full_like(a, np.nan) if inexact else a
+
+    gait = jtu.tree_map(nanify, gait)
+    gait = eqx.tree_at(lambda g: g.stable, gait, np.zeros_like(gait.stable))
+    return eqx.tree_at(lambda g: g.result, gait, invalid)
