@@ -12,6 +12,8 @@ import pytest
 import jaxwalk as jw
 from jaxwalk._find import WALK_STEPS
 
+from .helpers import field_derivative
+
 #: Draw 111 of benchmarks/find_rate.py (seed 1): Newton from its start converges to
 #: a fixed point whose swing foot is under the ground at knee lock; the homotopy
 #: from the GB/T walker reaches a verified gait (which SciPy's hybr also finds).
@@ -265,3 +267,17 @@ def test_walk_strategy_finds_the_stable_gait_where_newton_finds_another(gbt):
     ref = jw.find_gait(model)
     np.testing.assert_allclose(g.state, ref.state, atol=1e-8)
     assert int(g.strides) > WALK_STEPS  # the walk's steps are counted
+
+
+def test_sensitivity_goes_through_the_same_strategies():
+    # Garcia's simplest walker at γ = 0.016, past its period doubling: released
+    # near the unstable period-1 gait, the walker settles on period 2, and
+    # `sensitivity(strategy="walk")` differentiates that gait.
+    model = jw.SimplestWalker(0.016)
+    start = jw.release_state(jw.find_gait(model), 1e-2)
+    sens = jw.sensitivity(model, guess=start, strategy="walk")
+    assert sens.gait.period == 2 and int(sens.gait.strategy) == 5
+    fd = field_derivative(
+        lambda m: jw.find_gait(m, sens.gait, period=2).speed, model, "slope", 1e-4
+    )
+    assert abs(float(sens.gradient.slope) - fd) <= 1e-5 * max(abs(fd), 1e-2)
