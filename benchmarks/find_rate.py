@@ -18,6 +18,8 @@ limit on. The find rate is jaxwalk's verified count over that. A *false success*
 a verified gait whose state the SciPy stride map does not return to (residual over
 1e-7) or whose speed differs from SciPy's by more than 1e-6 relative. An
 *implausible* gait is a verified one that uses more foot arc than the limit.
+`--misses FILE` writes each walker that has a gait jaxwalk missed (its fields,
+start, the gait's state and jaxwalk's result) as JSON, to study them.
 """
 
 import argparse

@@ -45,6 +45,7 @@ __all__ = [
 #: whether the host-level walk fallback follows when they find no verified gait.
 STRATEGIES = {
     "auto": ("auto", True),
+    "nearby": ("nearby", True),
     "newton": ("newton", False),
     "homotopy": ("homotopy", False),
     "walk": (None, True),
@@ -195,16 +196,19 @@ def find_gait(
       `jaxwalk.DampedNewton(rtol=tol, atol=tol)` (Newton in a trust region that
       also rejects failed strides). With another root finder `tol` still sets the
       verification threshold.
-    - `strategy`: `"auto"`: Newton from the guess; if that ends in no verified
-      gait, the homotopy from the model class's anchor walker
+    - `strategy`: `"auto"`: Newton from the guess; if it converges to a root
+      that is not a gait, the retries from the guess (`_gait.RETRIES`: deflated
+      Newton, which repels that root, and a small trust region); if still no
+      verified gait, the homotopy from the model class's anchor walker
       (`AbstractWalker.anchor`); if that fails too, the walk fallback: the
       walker released at the guess walks 40 steps, and Newton starts from the
       attractor it settled on (for `period=1`, a period-k attractor gives the
       period-k gait: the returned gait's `period` is then `k`), else from the
-      walk's closest return. `"newton"` (Newton from the guess, with deflation),
-      `"homotopy"`, or `"walk"` (the walk fallback only: the gait the released
-      walker walks). The gait's `strategy`
-      field says which attempt found it (`jaxwalk.STRATEGY_NAMES`), `strides` how
+      walk's closest return. `"nearby"`: the same without the retries from the
+      guess (their deflation can find a gait of another family; `sweep`'s
+      default); `"newton"` (plain Newton from the guess), `"homotopy"`, or
+      `"walk"` (the walk fallback only: the gait the released walker walks).
+      The gait's `strategy` field says which attempt found it (`jaxwalk.STRATEGY_NAMES`), `strides` how
       many stride maps the solve evaluated. The walk fallback runs in concrete
       calls; under `jit`/`vmap` the compiled attempts run (`sweep` applies the
       fallback batched).

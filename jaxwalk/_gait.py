@@ -22,6 +22,7 @@ __all__ = [
     "FIRST_ORDER",
     "PROGRAMS",
     "STRATEGY_NAMES",
+    "as_plan",
     "Gait",
     "as_guess",
     "canonical_model",
@@ -415,14 +416,29 @@ def newton(
     return x, jac + jnp.eye(x.shape[0]), aux, sol.result, sol.stats["num_steps"]
 
 
-#: The compiled gait program's attempts, by name: `(Newton from the guess, with
-#: deflation; the homotopy)`, run in that order until one verifies (`find_gait`'s
-#: strategies add the host-level walk fallback, `_find.STRATEGIES`).
+#: The compiled gait program's attempts, by strategy name: `(Newton from the
+#: guess, the retries from the guess, the homotopy)`, run in that order until one
+#: verifies (`find_gait`'s strategies add the host-level walk fallback,
+#: `_find.STRATEGIES`). They enter the program as a boolean array (`as_plan`),
+#: not as static options, so every strategy runs one compiled program.
 PROGRAMS = {
-    "auto": (True, True),  # Newton from the guess, then homotopy from the anchor
-    "newton": (True, False),
-    "homotopy": (False, True),
+    "auto": (True, True, True),
+    # Without the retries, whose deflation can leave the gait family of the start
+    # (a sweep's default: it follows families from point to point).
+    "nearby": (True, False, True),
+    "newton": (True, False, False),
+    "homotopy": (False, False, True),
 }
+
+
+def as_plan(strategy):
+    """The attempts array `(3,)` bool of a strategy name (`PROGRAMS`); an array
+    passes through."""
+    if isinstance(strategy, str):
+        return np.asarray(PROGRAMS[strategy])
+    return strategy
+
+
 #: Homotopy stages: the walker moves from its class's anchor walker to the asked
 #: one along a straight line in parameter space, in this many equal steps, each
 #: Newton solve starting from the previous stage's gait.
@@ -436,7 +452,7 @@ def _lerp(a, b, s):
 
 
 def find_fixed_point(
-    model, x0, period, tol, max_steps, integrator, root_finder=None, strategy="auto"
+    model, x0, period, tol, max_steps, integrator, root_finder=None, plan="auto"
 ):
     """`newton` with fallbacks: `(x, ∂P/∂x, (P^k(x), records), result, strategy
     code (`STRATEGY_NAMES`), strides evaluated)`.
@@ -447,15 +463,19 @@ def find_fixed_point(
     (`AbstractWalker.anchor`: a walker of its class with a known period-1 gait),
     the homotopy runs: stage `k = 0 .. HOMOTOPY_STAGES` solves the walker
     `anchor + k/K (model - anchor)` from the previous stage's state, and stops at
-    the first stage that does not converge. All attempts are one `lax.while_loop`
-    around one Newton solve, so the program traces Newton once and an attempt that
-    succeeds first costs nothing more (under `vmap`, the batch runs as many
-    attempts as its hardest member).
+    the first stage that does not converge. `plan` (`as_plan`) says which of the
+    three run. All attempts are one `lax.while_loop` around one Newton solve, so
+    the program traces Newton once and an attempt that succeeds first costs
+    nothing more (under `vmap`, the batch runs as many attempts as its hardest
+    member).
     """
-    direct, homotopy = PROGRAMS[strategy]
+    plan = jnp.asarray(as_plan(plan))
     anchor = model.anchor() if period == 1 else None
-    if anchor is None:
-        homotopy = False
+    has_anchor = anchor is not None
+    retries = plan[1]
+    homotopy = plan[2] & has_anchor
+    # Without the homotopy's anchor, "homotopy" alone is Newton from the guess.
+    direct = plan[0] | ~homotopy
     n_retry = len(RETRIES)
     # Per attempt index 0 .. n_retry (0: the first attempt; beyond: the homotopy).
     table = ((0.0, False, 100.0), *RETRIES)  # attempt 0, then the retries
@@ -463,9 +483,9 @@ def find_fixed_point(
     chained = jnp.asarray([a[1] for a in table])
     radius = jnp.asarray([a[2] for a in table])
     h0 = 1 + n_retry  # attempt index of the homotopy's first stage
-    last = h0 + HOMOTOPY_STAGES if homotopy else n_retry
-    first = 0 if direct else h0
-    if homotopy:
+    last = h0 + HOMOTOPY_STAGES if has_anchor else n_retry
+    first = jnp.where(direct, 0, h0)
+    if has_anchor:
         anchor_model, anchor_x = anchor
         anchor_model = canonical_model(anchor_model)
         anchor_x = jnp.asarray(anchor_x, x0.dtype)
@@ -494,7 +514,7 @@ def find_fixed_point(
         return jtu.tree_map(lambda u, v: jnp.where(pred, u, v), a, b)
 
     # The outputs' structure, for the loop carry (a cached trace of `newton`).
-    shapes = jax.eval_shape(attempt, jnp.asarray(first), x0, x0)
+    shapes = jax.eval_shape(attempt, jnp.asarray(0), x0, x0)
     blank = jtu.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), shapes)
 
     def body(carry):
@@ -521,11 +541,13 @@ def find_fixed_point(
             ),
         )
         used = jnp.where(ok, code, used)
-        # Deflate only a root Newton converged to: otherwise on to the homotopy.
+        # Retry only from a root Newton converged to: otherwise on to the homotopy.
         root = jnp.where(i == 0, out[0], root)
-        nxt = jnp.where((i == 0) & ~converged, h0, i + 1)
+        nxt = jnp.where(i == 0, jnp.where(converged & retries, 1, h0), i + 1)
         # A homotopy stage that does not converge ends it.
-        stop = ok | (in_homotopy & ~converged) | (nxt > last)
+        stop = (
+            ok | (in_homotopy & ~converged) | (nxt > last) | ((nxt >= h0) & ~homotopy)
+        )
         return (
             nxt,
             out[0],
@@ -539,7 +561,7 @@ def find_fixed_point(
         )
 
     init = (
-        jnp.asarray(first),
+        first,
         x0,
         x0,
         blank,
@@ -577,13 +599,13 @@ def _flat_tangent(model, t_model):
 def gait_point(
     model,
     x0,
+    plan,
     *,
     period,
     tol,
     max_steps,
     integrator,
     root_finder=None,
-    fallback="auto",
 ):
     """The fixed point `x*` of `P^k` from `x0`, the first-order outputs there and the
     evaluation of the stride at `x*`: `(x*, values (5,), (∂P/∂x, P^k(x*), records,
@@ -594,10 +616,11 @@ def gait_point(
     Jacobian of `(P^k, outputs)` over `(x, every model field)` (3 + n tangents) and
     solves `(I - P_x) ẋ = P_p ṗ`, `v̇ = v_x ẋ + v_p ṗ`. The Jacobians are primal
     values, so the tangent map is a matrix product and a 3 × 3 solve: linear, hence
-    transposable, so `jax.grad` works too. `x0` carries no derivative.
+    transposable, so `jax.grad` works too. `x0` and `plan` (the attempts,
+    `as_plan`) carry no derivative.
     """
     x, jac, (xk, records), result, strategy, strides = find_fixed_point(
-        model, x0, period, tol, max_steps, integrator, root_finder, fallback
+        model, x0, period, tol, max_steps, integrator, root_finder, plan
     )
     return x, _values(model, records), (jac, xk, records, result, strategy, strides)
 
@@ -612,12 +635,11 @@ def _gait_point_jvp(
     max_steps,
     integrator,
     root_finder=None,
-    fallback="auto",
 ):
-    model, x0 = primals
-    t_model, _ = tangents
+    model, x0, plan = primals
+    t_model = tangents[0]
     x, _, _, result, strategy, strides = find_fixed_point(
-        model, x0, period, tol, max_steps, integrator, root_finder, fallback
+        model, x0, period, tol, max_steps, integrator, root_finder, plan
     )
     flat, rebuild = _split(model)
     n = x.shape[0]
@@ -699,12 +721,12 @@ def gait_at(
     x, values, (jac, xk, records, newton_result, used, strides) = gait_point(
         model,
         x0,
+        jnp.asarray(as_plan(strategy)),
         period=period,
         tol=tol,
         max_steps=max_steps,
         integrator=integrator,
         root_finder=root_finder,
-        fallback=strategy,
     )
     residual = jnp.max(jnp.abs(xk - x))
     multipliers = jnp.linalg.eigvals(jax.lax.stop_gradient(jac))
@@ -773,12 +795,10 @@ def solve_gait(
     a call that left `root_finder` and `strategy` to their defaults would otherwise
     bind a different signature, and `jit` (and the store) would trace and compile
     the same program a second time (a 20-40 s compile; `sweep` then `find_gait`
-    did exactly that). The strategies differ only for period 1 (the homotopy's
-    anchor is a period-1 gait), so other periods share the "newton" program."""
-    if period != 1:
-        strategy = "newton"
+    did exactly that). The strategy enters as its attempts array (`as_plan`):
+    every strategy runs the same program."""
     return _gait_program(
-        model, x0, period, tol, max_steps, integrator, root_finder, strategy
+        model, x0, period, tol, max_steps, integrator, root_finder, as_plan(strategy)
     )
 
 

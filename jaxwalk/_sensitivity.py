@@ -13,6 +13,7 @@ from ._find import check_strategy, is_traced, walk_fallback
 from ._gait import (
     FIRST_ORDER,
     Gait,
+    as_plan,
     gait_at,
     prepare,
     raise_if_failed,
@@ -168,8 +169,9 @@ def sensitivity(
     # All first-order outputs share one compiled program; the spectral radius (a
     # second derivative of the stride map) has its own.
     def solve(m, x, p, prog):
-        prog = prog if p == 1 else "newton"  # (one program: see `solve_gait`)
-        out = gait_derivatives(m, x, outputs, p, *args[1:], root_finder, prog)
+        # The attempts as an array: every strategy runs one compiled program.
+        plan = as_plan(prog)
+        out = gait_derivatives(m, x, outputs, p, *args[1:], root_finder, plan)
         return out[3], out
 
     traced = is_traced(model, x0)

@@ -80,7 +80,7 @@ def test_deflation_rescues_a_walker_whose_newton_finds_a_non_gait():
     assert result == optx.RESULTS.successful
     code, _ = verify_gait(model, x, records, jnp.max(jnp.abs(xk - x)), 1e-10, 1)
     assert code == jw.RESULTS.lies_down and float(x[0]) > 1.2
-    g = jw.find_gait(DEFLATE, DEFLATE_START, strategy="newton")
+    g = jw.find_gait(DEFLATE, DEFLATE_START)
     assert int(g.strategy) == 1  # deflated Newton from the guess
     # SciPy's gait (benchmarks/scipy_baseline.py, hybr from the same start).
     np.testing.assert_allclose(
@@ -143,7 +143,7 @@ RETRIED = {
 def test_retries_from_the_guess_reach_scipys_gait(draw):
     fields, start, scipy_state, code = RETRIED[draw]
     model = jw.KneedWalker(**fields)
-    g = jw.find_gait(model, np.array(start), strategy="newton")
+    g = jw.find_gait(model, np.array(start))
     assert int(g.strategy) == code, jw.STRATEGY_NAMES[int(g.strategy)]
     np.testing.assert_allclose(g.state, scipy_state, atol=1e-7)
 
@@ -161,8 +161,9 @@ def test_homotopy_rescues_a_walker_newton_cannot_reach(gbt):
     g = jw.find_gait(HARD, HARD_START, strategy="homotopy")
     assert bool(g.ok) and int(g.strategy) == 3
     assert int(g.strides) > int(n)
-    # (The retries from the guess reach the same gait: `strategy="newton"`.)
-    retried = jw.find_gait(HARD, HARD_START, strategy="newton")
+    # (The retries from the guess, first in "auto", reach the same gait.)
+    retried = jw.find_gait(HARD, HARD_START)
+    assert int(retried.strategy) in (1, 2)
     np.testing.assert_allclose(retried.state, g.state, atol=1e-8)
     # Independent check: the released walker's stride returns the state.
     again = jw.simulate(HARD, g.state, steps=1, samples=2)

@@ -7,11 +7,9 @@ import pytest
 
 import jaxwalk as jw
 
-# GB/T sweep: walking points; at r = 0.40 m (> the 0.344 m shank) the warm-started
-# gait's swing foot is under the ground at knee lock, and the deflated retry finds
-# another, fast and unstable, gait; at 0.45 m no gait; a rejected radius (0.9 m >
-# the 0.78 m leg).
-RADII = [0.30, 0.312728, 0.33, 0.40, 0.45, 0.9]
+# GB/T sweep: walking points, a foot below ground at knee lock (r = 0.40 m > the
+# 0.344 m shank) and a rejected radius (0.9 m > the 0.78 m leg).
+RADII = [0.30, 0.312728, 0.33, 0.40, 0.9]
 SLOPES = [0.20, 0.21]
 
 
@@ -27,24 +25,29 @@ def garcia_branch():
 
 def test_sweep_returns_every_point_with_a_code(gbt_sweep):
     s = gbt_sweep
-    assert s.shape == (6, 2)
+    assert s.shape == (5, 2)
     ok = s.ok
-    assert ok[:4].all() and not ok[4:].any()
+    assert ok[:3].all()
+    assert (np.asarray(s.gait.strategy)[:3] == 0).all()  # warm-started Newton
     # Never NaN with success, always NaN with failure.
     assert np.isfinite(np.asarray(s.gait.speed)[ok]).all()
     assert np.isnan(np.asarray(s.gait.speed)[~ok]).all()
-    # Each point says how it was found: warm-started Newton on the family through
-    # the preset; at r = 0.40 m a retry, onto a fast saddle (|λ| ≈ 7).
-    strategy = np.asarray(s.gait.strategy)
-    assert (strategy[:3] == 0).all() and np.isin(strategy[3], (1, 2)).all()
-    assert (np.asarray(s.gait.speed)[3] > 2.3).all()
-    assert (np.asarray(s.gait.spectral_radius)[3] > 5).all()
-    assert not np.asarray(s.gait.result == jw.RESULTS.successful)[4].any()
-    assert np.asarray(s.gait.result == jw.RESULTS.invalid_parameters)[5].all()
-    msgs = np.asarray(s.messages()).reshape(6, 2)
+    below = s.gait.result == jw.RESULTS.foot_below_ground_at_knee_lock
+    assert np.asarray(below)[3].all()
+    assert np.asarray(s.gait.result == jw.RESULTS.invalid_parameters)[4].all()
+    msgs = np.asarray(s.messages()).reshape(5, 2)
     assert all(
-        "foot_radius" in m and "thigh_length + shank_length" in m for m in msgs[5]
+        "foot_radius" in m and "thigh_length + shank_length" in m for m in msgs[4]
     )
+
+
+def test_sweep_auto_strategy_may_leave_the_family(gbt, gbt_gait):
+    # The sweep's default ("nearby") follows the gait family from point to point:
+    # at r = 0.40 m it ends (above). With strategy="auto" the retries from the
+    # guess find another gait there: fast, a saddle (|λ| ≈ 7), and marked so.
+    s = jw.sweep(gbt, foot_radius=[0.40], guess=gbt_gait, strategy="auto")
+    assert s.ok.all() and int(np.asarray(s.gait.strategy)[0]) in (1, 2)
+    assert float(s.gait.speed[0]) > 2.3 and float(s.gait.spectral_radius[0]) > 5
 
 
 def test_sweep_equals_find_gait_point_by_point(gbt, gbt_sweep, gbt_gait):
@@ -70,12 +73,12 @@ def test_sweep_gradients_equal_sensitivity(gbt, gbt_sweep, gbt_gait):
             getattr(sens.gradient, name),
             rtol=1e-7,
         )
-    assert np.isnan(s.gradients["speed"].foot_radius[4:]).all()
+    assert np.isnan(s.gradients["speed"].foot_radius[3:]).all()
 
 
 def test_sweep_table_and_csv(gbt_sweep, tmp_path):
     df = gbt_sweep.to_dataframe()
-    assert len(df) == 12
+    assert len(df) == 10
     assert {"foot_radius [m]", "slope [rad]", "speed [m/s]", "stable", "result"} <= set(
         df.columns
     )

@@ -5,7 +5,7 @@ import jax.tree_util as jtu
 import numpy as np
 
 from .._batch import take
-from .._gait import FIRST_ORDER
+from .._gait import FIRST_ORDER, as_plan
 from .._sensitivity import gait_derivatives
 from ._kernels import gradients_many
 
@@ -42,7 +42,7 @@ def grid_gradients(stacked, gait, ok, outputs, args, batch_size, n_dev):
         key = ("spectral_radius",)
         parts = [
             gait_derivatives(
-                take(stacked, int(i)), jnp.asarray(x), key, *args, None, "auto"
+                take(stacked, int(i)), jnp.asarray(x), key, *args, None, as_plan("auto")
             )[0]["spectral_radius"]
             for i, x in zip(idx, states, strict=True)
         ]

@@ -7,7 +7,7 @@ import jax.tree_util as jtu
 import numpy as np
 
 from .._batch import run_chunked, take
-from .._gait import solve_gait
+from .._gait import as_plan, solve_gait
 from .._sensitivity import gait_derivatives
 
 __all__ = ["solve_many", "gradients_many", "device_count", "round_up", "SERIAL_MAX"]
@@ -16,21 +16,20 @@ __all__ = ["solve_many", "gradients_many", "device_count", "round_up", "SERIAL_M
 # The batched kernels are not stored: jaxlib 0.10.2 crashed (segfault) serialising
 # the batched spectral-radius gradient, and a sweep amortises its compile anyway.
 @eqx.filter_jit
-def _solve_batch(models, x0s, period, tol, max_steps, integrator, strategy):
+def _solve_batch(models, x0s, period, tol, max_steps, integrator, plan):
     return jax.vmap(
-        lambda m, x: solve_gait(
-            m, x, period, tol, max_steps, integrator, None, strategy
-        )
+        lambda m, x: solve_gait(m, x, period, tol, max_steps, integrator, None, plan)
     )(models, x0s)
 
 
 @eqx.filter_jit
 def _derivative_batch(models, x0s, outputs, period, tol, max_steps, integrator):
-    # Gradients start from verified gait states: Newton alone, no fallback loop
-    # in the program.
+    # Gradients start from verified gait states: Newton alone (the plan runs no
+    # fallback).
+    plan = as_plan("newton")
     return jax.vmap(
         lambda m, x: gait_derivatives(
-            m, x, outputs, period, tol, max_steps, integrator, None, "newton"
+            m, x, outputs, period, tol, max_steps, integrator, None, plan
         )
     )(models, x0s)
 
@@ -78,7 +77,7 @@ def solve_many(
                 progress.update(1)
         return jtu.tree_map(lambda *xs: np.concatenate(xs), *outs)
     return run_chunked(
-        lambda m, x: _solve_batch(m, x, *args, strategy),
+        lambda m, x: _solve_batch(m, x, *args, as_plan(strategy)),
         (models, x0s),
         n,
         batch_size=round_up(batch_size, n_devices),

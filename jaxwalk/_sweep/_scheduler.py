@@ -103,7 +103,7 @@ def sweep(
     integrator: Integrator = Integrator(),
     devices: int | None = None,
     progress: bool | None = False,
-    strategy: str = "auto",
+    strategy: str = "nearby",
     **fields,
 ) -> Sweep:
     """Gaits (and optionally exact gradients) on a grid of parameter values.
@@ -129,7 +129,10 @@ def sweep(
     `batch_size`: points per compiled batch (a multiple of the device count);
     `devices`: shard each batch across this many devices (default all);
     `progress`: show a progress bar (`None`: only on a terminal);
-    `strategy`: as in `find_gait`; with the walk fallback (`"auto"`, `"walk"`),
+    `strategy`: as in `find_gait`; the default `"nearby"` is `"auto"` without the
+    retries from the guess, whose deflation can leave the gait family that the
+    warm starts follow (pass `"auto"` to allow it; each point's `gait.strategy`
+    says what found it); with the walk fallback (`"auto"`, `"nearby"`, `"walk"`),
     points still without a gait after the neighbour retries walk from their warm
     starts (one batched walk) and Newton restarts from each walk's closest return
     (a grid keeps one `period`: no period-k switch).
