@@ -13,7 +13,7 @@ import numpy as np
 from .._axes import Axis, as_axis
 from .._batch import progress_bar, stack_models, take
 from .._config import entry_point
-from .._find import FROM_WALK, check_strategy, walk_starts
+from .._find import FROM_WALK, WALK_STEPS, check_strategy, walk_starts
 from .._gait import FIRST_ORDER, as_guess, canonical_model, solve_gait
 from .._hybrid import Integrator
 from .._results import RESULTS, code, from_code, is_successful
@@ -348,7 +348,9 @@ def _walk_fallback(
 ):
     """`find_gait`'s walk fallback, batched, on the points still without a gait:
     each released at its warm start walks (one batched walk), then Newton from each
-    walk's closest return. Returns whether any point gained a verified gait."""
+    walk's closest return, for the walks that did not fall (a falling walk's
+    closest return is near a saddle of another family: the sweep follows the gaits
+    its walkers walk). Returns whether any point gained a verified gait."""
     todo = np.flatnonzero(valid & ~store.ok)
     if len(todo) == 0:
         return False
@@ -361,6 +363,10 @@ def _walk_fallback(
         integrator=integrator,
         batch_size=batch_size,
     )
+    alive = walked == WALK_STEPS
+    if not alive.any():
+        return False
+    todo, closest, walked = todo[alive], closest[alive], walked[alive]
     out = solve(
         take(stacked, todo), closest, args, batch_size=batch_size, n_devices=n_dev
     )
