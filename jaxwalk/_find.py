@@ -14,7 +14,8 @@ walker. On the host, when those end in no verified gait, the walk fallback:
    smallest relative `|x_{i+k} - x_i|` (a walk near a gait, even an unstable one,
    passes close to it before it leaves).
 
-`sweep` runs the same fallback batched on its failed points (`walk_starts`), and
+`sweep` runs the same fallback batched on its failed points (`walk_starts`; only
+walks that did not fall), and
 `sensitivity` and `continuation` find their gaits through the same strategies.
 """
 
