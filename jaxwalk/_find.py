@@ -1,8 +1,9 @@
 """Finding gaits: `find_gait` and its strategies.
 
 Inside the compiled gait program (`_gait.find_fixed_point`, traceable, per point
-under `vmap`): Newton from the guess, then the homotopy from the class's anchor
-walker. On the host, when those end in no verified gait, the walk fallback:
+under `vmap`): Newton from the guess, the retries from the guess (`_gait.RETRIES`),
+then the homotopy from the class's anchor walker. On the host, when those end in
+no verified gait, the walk fallback (`solve_with_strategy`):
 
 1. release the walker at the start and let it walk `WALK_STEPS` steps (the stored
    `walk` program);
@@ -15,8 +16,8 @@ walker. On the host, when those end in no verified gait, the walk fallback:
    passes close to it before it leaves).
 
 `sweep` runs the same fallback batched on its failed points (`walk_starts`; only
-walks that did not fall), and
-`sensitivity` and `continuation` find their gaits through the same strategies.
+walks that did not fall), and `sensitivity` and `continuation` find their gaits
+through the same strategies.
 """
 
 import equinox as eqx
@@ -35,8 +36,10 @@ __all__ = [
     "WALK_STEPS",
     "check_strategy",
     "closest_returns",
+    "credit_walk",
     "find_gait",
     "is_traced",
+    "solve_with_strategy",
     "walk_fallback",
     "walk_starts",
 ]
@@ -128,8 +131,11 @@ def walk_starts(models, starts, *, period, integrator, batch_size=16):
     return closest, np.asarray(w.period).reshape(-1), last, walked
 
 
-def _credit(gait, code, walked):
-    gait = eqx.tree_at(lambda g: g.strategy, gait, np.asarray(code))
+def credit_walk(gait, code, walked):
+    """`gait` (one or stacked) with its `strategy` set to `code` and the `walked`
+    steps added to its `strides`."""
+    strategy = np.broadcast_to(np.asarray(code), np.shape(gait.strategy))
+    gait = eqx.tree_at(lambda g: g.strategy, gait, strategy)
     return eqx.tree_at(lambda g: g.strides, gait, np.asarray(gait.strides) + walked)
 
 
@@ -164,8 +170,33 @@ def walk_fallback(model, x0, args, program, solve):
     for x, p, code in tries:
         gait, extra = solve(model, x, p, program)
         if bool(gait.ok):
-            return _credit(gait, code, walked), extra
+            return credit_walk(gait, code, walked), extra
     return None
+
+
+def solve_with_strategy(model, x0, args, strategy, solve):
+    """Run `strategy` for one walker: the compiled attempts, then (concrete
+    inputs only) the walk fallback. `solve(model, x, period, program)` runs the
+    caller's compiled program and returns `(Gait, extra)`; so does this.
+
+    **Raises:** `ValueError` for an unknown strategy, or `"walk"` under tracing.
+    """
+    program, fallback = check_strategy(strategy)
+    traced = is_traced(model, x0)
+    if program is None and traced:
+        raise ValueError(
+            'strategy="walk" needs concrete inputs (it walks on the host); under '
+            'jit/vmap use strategy="auto", or sweep() for many walkers'
+        )
+    out = None if program is None else solve(model, x0, args[0], program)
+    if fallback and not traced and (out is None or not bool(out[0].ok)):
+        rescued = walk_fallback(model, x0, args, program, solve)
+        if rescued is not None:
+            return rescued
+        if out is None:
+            # Report why the plain attempt from the start fails.
+            out = solve(model, x0, args[0], "newton")
+    return out
 
 
 @entry_point
@@ -209,8 +240,9 @@ def find_gait(
       guess (their deflation can find a gait of another family; `sweep`'s
       default); `"newton"` (plain Newton from the guess), `"homotopy"`, or
       `"walk"` (the walk fallback only: the gait the released walker walks).
-      The gait's `strategy` field says which attempt found it (`jaxwalk.STRATEGY_NAMES`), `strides` how
-      many stride maps the solve evaluated. The walk fallback runs in concrete
+      The gait's `strategy` field says which attempt found it
+      (`jaxwalk.STRATEGY_NAMES`), `strides` how many stride maps the solve
+      evaluated. The walk fallback runs in concrete
       calls; under `jit`/`vmap` the compiled attempts run (`sweep` applies the
       fallback batched).
     - `throw`: raise if no verified gait is found; with `throw=False` (for `vmap`) the
@@ -222,28 +254,12 @@ def find_gait(
     `RuntimeError` with the failure's message if `throw=True` and no verified gait
     was found.
     """
-    program, fallback = check_strategy(strategy)
     model, x0, args = prepare(model, guess, period, tol, max_steps, integrator)
-    traced = is_traced(model, x0)
-    if program is None and traced:
-        raise ValueError(
-            'strategy="walk" needs concrete inputs (it walks on the host); under '
-            'jit/vmap use strategy="auto", or sweep() for many walkers'
-        )
-    gait = None
-    if program is not None:
-        gait = solve_gait(model, x0, *args, root_finder, program)
-    if fallback and not traced and (gait is None or not bool(gait.ok)):
 
-        def solve(m, x, p, prog):
-            return solve_gait(m, x, p, *args[1:], root_finder, prog), None
+    def solve(m, x, p, prog):
+        return solve_gait(m, x, p, *args[1:], root_finder, prog), None
 
-        rescued = walk_fallback(model, x0, args, program, solve)
-        if rescued is not None:
-            gait = rescued[0]
-        elif gait is None:
-            # Report why the plain attempt from the start fails.
-            gait = solve_gait(model, x0, *args, root_finder, "newton")
+    gait, _ = solve_with_strategy(model, x0, args, strategy, solve)
     if throw:
         gait = raise_if_failed(gait)
     return gait

@@ -9,7 +9,7 @@ from jaxtyping import Array, Float
 
 from ._cache import cached
 from ._config import entry_point
-from ._find import check_strategy, is_traced, walk_fallback
+from ._find import solve_with_strategy
 from ._gait import (
     FIRST_ORDER,
     Gait,
@@ -162,7 +162,6 @@ def sensitivity(
         raise ValueError(
             f"unknown output {output!r}; choose one of {', '.join(OUTPUTS)}"
         )
-    program, fallback = check_strategy(strategy)
     model, x0, args = prepare(model, guess, period, tol, max_steps, integrator)
     outputs = ("spectral_radius",) if output == "spectral_radius" else FIRST_ORDER
 
@@ -174,18 +173,8 @@ def sensitivity(
         out = gait_derivatives(m, x, outputs, p, *args[1:], root_finder, plan)
         return out[3], out
 
-    traced = is_traced(model, x0)
-    if program is None and traced:
-        raise ValueError('strategy="walk" needs concrete inputs (it walks on the host)')
-    out = None if program is None else solve(model, x0, *args[:1], program)[1]
-    if fallback and not traced and (out is None or not bool(out[3].ok)):
-        rescued = walk_fallback(model, x0, args, program, solve)
-        if rescued is not None:
-            gait, out = rescued
-            out = (*out[:3], gait)
-        elif out is None:
-            out = solve(model, x0, args[0], "newton")[1]
-    grads, values, elasticities, gait = out
+    gait, out = solve_with_strategy(model, x0, args, strategy, solve)
+    grads, values, elasticities, _ = out
     if throw:
         gait = raise_if_failed(gait)
     return Sensitivity(

@@ -13,7 +13,7 @@ import numpy as np
 from .._axes import Axis, as_axis
 from .._batch import progress_bar, stack_models, take
 from .._config import entry_point
-from .._find import FROM_WALK, WALK_STEPS, check_strategy, walk_starts
+from .._find import FROM_WALK, WALK_STEPS, check_strategy, credit_walk, walk_starts
 from .._gait import FIRST_ORDER, as_guess, canonical_model, solve_gait
 from .._hybrid import Integrator
 from .._results import RESULTS, code, from_code, is_successful
@@ -373,11 +373,7 @@ def _walk_fallback(
     good = np.flatnonzero(np.asarray(is_successful(out.result)))
     if len(good) == 0:
         return False
-    part = take(out, good)
-    part = eqx.tree_at(lambda g: g.strategy, part, np.full(len(good), FROM_WALK))
-    part = eqx.tree_at(
-        lambda g: g.strides, part, np.asarray(part.strides) + walked[good]
-    )
+    part = credit_walk(take(out, good), FROM_WALK, walked[good])
     store.add([int(todo[k]) for k in good], part)
     return True
 
