@@ -2,6 +2,7 @@
 
 import dataclasses
 
+import jax
 import numpy as np
 import pytest
 
@@ -138,9 +139,39 @@ def test_foot_radius_fraction_applies_after_leg_scaling(gbt):
     from jaxwalk._sweep._scheduler import _build
 
     axes = (jw.axes.foot_radius_fraction([0.4]), jw.axes.leg_length([0.9]))
-    (m,), errors = _build(gbt, axes, (1, 1))
+    m, errors = _build(gbt, axes, (1, 1))
     assert errors == [""]
-    np.testing.assert_allclose(m.foot_radius, 0.36)
+    np.testing.assert_allclose(m.foot_radius, [0.36])
+
+
+def test_grid_of_fields_is_built_as_one_walker_by_walker(gbt):
+    """The vectorised build of field axes (rules checked as arrays) gives the
+    walkers and the rejection messages that building them one by one does."""
+    from jaxwalk._batch import stack_models
+    from jaxwalk._sweep._scheduler import _build
+
+    axes = (
+        jw.axes.field("slope", [0.2, 2.0, -1.6]),
+        jw.axes.field("thigh_com", [0.1, -1.0]),
+    )
+    stacked, errors = _build(gbt, axes, (3, 2))
+    one_by_one, expected = [], []
+    for s in (0.2, 2.0, -1.6):
+        for c in (0.1, -1.0):
+            try:
+                one_by_one.append(dataclasses.replace(gbt, slope=s, thigh_com=c))
+                expected.append("")
+            except ValueError as e:
+                one_by_one.append(gbt)
+                expected.append(f"{jw.RESULTS[jw.RESULTS.invalid_parameters]} {e}")
+    assert errors == expected
+    assert sum(e == "" for e in errors) == 1
+    for a, b in zip(
+        jax.tree_util.tree_leaves(stacked),
+        jax.tree_util.tree_leaves(stack_models(one_by_one)),
+        strict=True,
+    ):
+        np.testing.assert_array_equal(a, b)
 
 
 # ------------------------------------------------------------------ walks

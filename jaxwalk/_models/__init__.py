@@ -10,8 +10,16 @@ from ._abstract import AbstractWalker
 from ._compass import CompassWalker
 from ._kneed import KneedWalker
 from ._simplest import SimplestWalker
+from ._validate import rule_errors
 
-__all__ = ["MODELS", "AbstractWalker", "CompassWalker", "KneedWalker", "SimplestWalker"]
+__all__ = [
+    "MODELS",
+    "AbstractWalker",
+    "CompassWalker",
+    "KneedWalker",
+    "SimplestWalker",
+    "rule_errors",
+]
 
 MODELS: dict[str, type[AbstractWalker]] = {
     cls.kind: cls for cls in (KneedWalker, CompassWalker, SimplestWalker)

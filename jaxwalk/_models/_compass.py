@@ -3,6 +3,7 @@
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ._abstract import as_field, rolling_center, segment_changes, up
 from ._rolling import RollingConstants, rolling_equations
@@ -113,6 +114,6 @@ class CompassWalker(AbstractStiffLegWalker):
                 (self.foot_radius >= 0) & (self.foot_radius < self.leg_length),
                 "0 <= foot_radius < leg_length",
             ),
-            ("slope", jnp.abs(self.slope) < jnp.pi / 2, "|slope| < π/2"),
+            ("slope", abs(self.slope) < np.pi / 2, "|slope| < π/2"),
             ("gravity", self.gravity > 0, "gravity > 0"),
         ]

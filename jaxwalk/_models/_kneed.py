@@ -5,6 +5,7 @@ import math
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ._abstract import AbstractWalker, as_field, rolling_center, segment_changes, up
 from ._guards import heel_strike_guard
@@ -219,6 +220,6 @@ class KneedWalker(AbstractWalker):
                 (self.foot_radius >= 0) & (self.foot_radius < lt + ls),
                 "0 <= foot_radius < thigh_length + shank_length",
             ),
-            ("slope", jnp.abs(self.slope) < jnp.pi / 2, "|slope| < π/2"),
+            ("slope", abs(self.slope) < np.pi / 2, "|slope| < π/2"),
             ("gravity", self.gravity > 0, "gravity > 0"),
         ]

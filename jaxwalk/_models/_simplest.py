@@ -84,4 +84,4 @@ class SimplestWalker(AbstractStiffLegWalker):
 
     def validation_errors(self):
         s = self.slope
-        return [("slope", jnp.abs(s) < jnp.pi / 2, "|slope| < π/2")]
+        return [("slope", abs(s) < np.pi / 2, "|slope| < π/2")]

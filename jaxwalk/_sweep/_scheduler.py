@@ -1,21 +1,24 @@
-"""`sweep`: the grid's walkers, solved in fronts of warm starts from the point
-nearest the base walker, failed points retried from verified neighbours."""
+"""`sweep`: the grid's walkers, solved in fronts of warm starts (whole grid lines)
+from the point nearest the base walker, failed points retried from verified
+neighbours."""
 
 import functools
 import itertools
 import math
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import jax.tree_util as jtu
 import numpy as np
 
-from .._axes import Axis, as_axis
+from .._axes import Axis, SetField, as_axis
 from .._batch import progress_bar, stack_models, take
 from .._config import entry_point
 from .._find import FROM_WALK, WALK_STEPS, check_strategy, credit_walk, walk_starts
 from .._gait import FIRST_ORDER, as_guess, canonical_model, solve_gait
 from .._hybrid import Integrator
+from .._models import rule_errors
 from .._results import RESULTS, code, from_code, is_successful
 from .._sensitivity import OUTPUTS
 from ._gradients import grid_gradients
@@ -26,7 +29,10 @@ __all__ = ["sweep"]
 
 
 def _build(model, axes, shape):
-    """Every grid point's walker (C order) and the message of any rejected one."""
+    """Every grid point's walker, stacked (NumPy leaves `(n,)`, C order), and the
+    message of any rejected one (`""` if none); a rejected point holds `model`."""
+    if all(isinstance(a.apply, SetField) for a in axes):
+        return _build_fields(model, axes, shape)
     ordered = sorted(range(len(axes)), key=lambda i: axes[i].order)
     models, errors = [], []
     for index in itertools.product(*[range(s) for s in shape]):
@@ -38,8 +44,36 @@ def _build(model, axes, shape):
         except ValueError as e:
             m = model
             errors.append(f"{RESULTS[RESULTS.invalid_parameters]} {e}")
-        models.append(canonical_model(m))
-    return models, errors
+        models.append(jtu.tree_map(_float64, m))
+    return stack_models(models), errors
+
+
+def _build_fields(model, axes, shape):
+    """`_build` for axes that each set a model field: the stacked walker built and
+    its rules checked as whole arrays (a walker at a time took ~1 ms each)."""
+    n = math.prod(shape)
+    grids = np.meshgrid(*[a.values for a in axes], indexing="ij")
+    base = jtu.tree_map(lambda x: np.full(n, _float64(x)), model)
+    # `tree_at` rebuilds by unflattening: no `__check_init__` on the batch.
+    stacked = eqx.tree_at(
+        lambda m: [getattr(m, a.name) for a in axes],
+        base,
+        [g.ravel().astype(np.float64) for g in grids],
+    )
+    errors = rule_errors(stacked)
+    bad = errors != ""
+    if bad.any():
+        stacked = jtu.tree_map(lambda a, b: np.where(bad, b, a), stacked, base)
+    prefix = RESULTS[RESULTS.invalid_parameters]
+    return stacked, [f"{prefix} {e}" if e else "" for e in errors]
+
+
+def _float64(x):
+    # Host-side leaves for stacking (`canonical_model` makes JAX arrays: slow per
+    # walker, and the stack is NumPy anyway).
+    if isinstance(x, int | float | np.number | np.ndarray | jax.Array):
+        return np.asarray(x, dtype=np.float64)
+    return x
 
 
 def _nearest(models_stacked, model, valid):
@@ -113,15 +147,16 @@ def sweep(
     (`shank_length`, `shank_ratio`, `leg_length`, `foot_radius_fraction`); keywords
     are model fields or derived-axis names. Grid dimensions follow the order given.
 
-    Each point is warm-started from a solved neighbour's gait: the grid is solved
-    in fronts of increasing distance from the point nearest `model` (which starts
-    from `guess`), each front as one `vmap`-batched Newton solve; failed points are
-    retried from any neighbour that walks. A point never raises: its `gait.result`
-    says what happened.
+    Each point is warm-started from the gaits solved before it on its grid line
+    (a quadratic extrapolation from three): the grid grows from the point nearest
+    `model` (which starts from `guess`) along the longest axis, then that line is
+    swept along the next axis, a whole line at a time, each front one
+    `vmap`-batched Newton solve; failed points are retried from any neighbour
+    that walks. A point never raises: its `gait.result` says what happened.
 
     **Arguments:** `period`, `tol`, `max_steps`, `integrator` as in `find_gait`
     (the same defaults, so the sweep and `find_gait` share compiled programs;
-    warm starts converge in 3-6 Newton steps);
+    warm starts converge in about two stride evaluations);
     `gradients`: `True` for d/d(field) of every first-order output (`speed`,
     `slope_speed`, `step_time`, `step_length`, `froude`), or a tuple of names from
     `jaxwalk.OUTPUTS` (add `"spectral_radius"` for the stability gradient, computed
@@ -165,8 +200,7 @@ def sweep(
     shape = tuple(len(a.values) for a in all_axes)
     values = [a.values for a in all_axes]
     n = math.prod(shape)
-    models, errors = _build(model, all_axes, shape)
-    stacked = stack_models(models)
+    stacked, errors = _build(model, all_axes, shape)
     valid = np.array([e == "" for e in errors])
     bar = progress_bar(progress, n, desc="sweep", unit="gait")
 
@@ -188,7 +222,7 @@ def sweep(
         )
         store.add([anchor], first)
         if not store.ok[anchor]:
-            retry = np.asarray(models[anchor].default_guess())[None]
+            retry = np.asarray(take(stacked, anchor).default_guess())[None]
             store.add(
                 [anchor],
                 solve(
@@ -199,15 +233,13 @@ def sweep(
                     n_devices=n_dev,
                 ),
             )
-        # Fronts of growing Manhattan distance from the anchor.
-        grid_idx = np.stack(np.unravel_index(np.arange(n), shape), axis=-1)
-        dist = np.abs(grid_idx - grid_idx[anchor]).sum(axis=-1)
-        for d in range(1, int(dist.max()) + 1):
-            front = [i for i in np.flatnonzero(dist == d) if valid[i]]
+        rank = _fronts(shape, anchor)
+        for d in range(1, int(rank.max()) + 1):
+            front = [i for i in np.flatnonzero(rank == d) if valid[i]]
             if not front:
                 continue
             x0 = np.stack(
-                [_start(i, store, shape, dist, models, values) for i in front]
+                [_start(i, store, shape, rank, stacked, values) for i in front]
             )
             store.add(
                 front,
@@ -226,8 +258,7 @@ def sweep(
             stacked,
             valid,
             shape,
-            dist,
-            models,
+            rank,
             values,
             solve,
             args,
@@ -293,27 +324,67 @@ def _outputs(gradients):
     return outs
 
 
-def _start(i, store, shape, dist, models, values):
-    """Warm start of point `i`: a secant extrapolation from two verified points in
-    line behind it, else a verified neighbour closer to the anchor, else any verified
-    neighbour, else the model's default guess."""
+def _fronts(shape, anchor):
+    """The front (solve order, 0 for the anchor) of every grid point, C order.
+
+    The grid grows from the anchor one axis at a time, the longest axis first: its
+    line through the anchor (one point a side per front), then that line swept
+    along the next axis (each front a whole line of points, so the batches are
+    full), and so on. Every point's warm start lies on a grid line of points
+    solved before it (`_start`)."""
+    idx = np.stack(np.unravel_index(np.arange(math.prod(shape)), shape), axis=-1)
+    a = np.unravel_index(anchor, shape)
+    off = np.abs(idx - np.asarray(a))
+    order = sorted(range(len(shape)), key=lambda k: -shape[k])
+    rank = np.zeros(len(idx), dtype=int)
+    base = 0
+    for pos, k in enumerate(order):
+        # Points off the anchor along `k` and on it along every later axis.
+        stage = (off[:, k] > 0) & np.all(off[:, order[pos + 1 :]] == 0, axis=1)
+        rank[stage] = base + off[stage, k]
+        base += max(a[k], shape[k] - 1 - a[k])
+    return rank
+
+
+def _start(i, store, shape, rank, stacked, values):
+    """Warm start of point `i`: extrapolation along the grid line through a verified
+    neighbour (nearest the anchor first) and the verified points in line behind it:
+    quadratic from three (error O(h³): Newton then usually needs two strides),
+    linear from two, else the neighbour's state; with no verified neighbour, the
+    model's default guess."""
     idx = np.unravel_index(i, shape)
-    nbrs = sorted(_neighbours(i, shape), key=lambda j: dist[j])
+    nbrs = sorted(_neighbours(i, shape), key=lambda j: rank[j])
     for j in nbrs:
         if not store.ok[j]:
             continue
         jdx = np.unravel_index(j, shape)
         k = int(np.flatnonzero(np.subtract(idx, jdx))[0])
-        back = list(jdx)
-        back[k] += jdx[k] - idx[k]
-        if 0 <= back[k] < shape[k]:
-            b = int(np.ravel_multi_index(back, shape))
-            if store.ok[b]:
-                v = values[k]
-                w = (v[idx[k]] - v[jdx[k]]) / (v[jdx[k]] - v[back[k]])
-                return store.state[j] + w * (store.state[j] - store.state[b])
-        return store.state[j]
-    return np.asarray(models[i].default_guess())
+        step = jdx[k] - idx[k]
+        line = []
+        m = list(idx)
+        while len(line) < 3:
+            m[k] += step
+            if not 0 <= m[k] < shape[k]:
+                break
+            flat = int(np.ravel_multi_index(m, shape))
+            if not store.ok[flat]:
+                break
+            line.append((values[k][m[k]], store.state[flat]))
+        ts, xs = zip(*line, strict=True)
+        return _lagrange(values[k][idx[k]], ts, xs)
+    return np.asarray(take(stacked, i).default_guess())
+
+
+def _lagrange(t0, ts, xs):
+    """The polynomial through the points `(ts, xs)`, evaluated at `t0`."""
+    out = np.zeros_like(xs[0])
+    for a, (ta, xa) in enumerate(zip(ts, xs, strict=True)):
+        w = 1.0
+        for b, tb in enumerate(ts):
+            if b != a:
+                w *= (t0 - tb) / (ta - tb)
+        out = out + w * xa
+    return out
 
 
 def _retry(store, stacked, valid, shape, solve, args, batch_size, n_dev):
@@ -344,7 +415,7 @@ def _retry(store, stacked, valid, shape, solve, args, batch_size, n_dev):
 
 
 def _walk_fallback(
-    store, stacked, valid, shape, dist, models, values, solve, args, batch_size, n_dev
+    store, stacked, valid, shape, rank, values, solve, args, batch_size, n_dev
 ):
     """`find_gait`'s walk fallback, batched, on the points still without a gait:
     each released at its warm start walks (one batched walk), then Newton from each
@@ -354,7 +425,7 @@ def _walk_fallback(
     todo = np.flatnonzero(valid & ~store.ok)
     if len(todo) == 0:
         return False
-    starts = np.stack([_start(i, store, shape, dist, models, values) for i in todo])
+    starts = np.stack([_start(i, store, shape, rank, stacked, values) for i in todo])
     period, _, _, integrator = args
     closest, _, _, walked = walk_starts(
         take(stacked, todo),
