@@ -62,9 +62,15 @@ def cache_dir() -> Path:
 
 
 def cache_enabled() -> bool:
-    """Whether concrete calls use stored programs (`JAXWALK_CACHE` is not `0` and
-    `EQX_ON_ERROR` is unset or `nan`)."""
+    """Whether concrete calls use stored programs: `JAXWALK_CACHE` is not `0`,
+    `EQX_ON_ERROR` is unset or `nan`, and JAX's own persistent compilation cache is
+    off (`jax_compilation_cache_dir` unset). With JAX's cache on, it stores
+    jaxwalk's programs too, and jaxwalk's store stands aside: jaxlib 0.10.2 failed
+    ("Function broadcast_bitcast_fusion.1 not found") in a process that loaded
+    executables from both."""
     if os.environ.get("JAXWALK_CACHE", "1") == "0":
+        return False
+    if jax.config.jax_compilation_cache_dir:
         return False
     return os.environ.get("EQX_ON_ERROR", "nan") == "nan"
 

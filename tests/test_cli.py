@@ -2,6 +2,8 @@
 
 import json
 
+import numpy as np
+import pandas as pd
 import pytest
 
 from jaxwalk._apps._cli import main
@@ -72,10 +74,23 @@ def test_sweep_command_errors(capsys):
 
 
 def test_walk_and_bifurcation_commands(capsys, tmp_path):
-    assert main(["walk", "--model", "simplest", "--steps", "200", "--json"]) == 0
+    steps_csv = tmp_path / "w.csv"
+    argv = ["walk", "--model", "simplest", "--steps", "200", "--json"]
+    assert main([*argv, "--csv", str(steps_csv)]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["attractor"] == "period-1" and data["steps_walked"] == 200
+    table = pd.read_csv(steps_csv)
+    assert len(table) == 200 and table["completed"].all()
+    # The table's steps are the walk's: its mean over the kept half is the mean
+    # speed the walk reports (distance / time over steps 101-200).
+    kept = table.iloc[100:]
+    np.testing.assert_allclose(
+        (kept["step_length [m]"] * np.cos(0.009)).sum() / kept["step_time [s]"].sum(),
+        data["mean_speed_m_per_s"],
+        rtol=1e-12,
+    )
     png = tmp_path / "b.png"
+    bif_csv = tmp_path / "b.csv"
     argv = [
         "bifurcation",
         "--model",
@@ -88,11 +103,16 @@ def test_walk_and_bifurcation_commands(capsys, tmp_path):
         "400",
         "--plot",
         str(png),
+        "--csv",
+        str(bif_csv),
     ]
     assert main(argv) == 0
     out = capsys.readouterr().out
     assert "period-2" in out and "fell" in out
     assert png.read_bytes()[:4] == b"\x89PNG"
+    rows = pd.read_csv(bif_csv)
+    assert list(rows["slope"]) == [0.0125, 0.0165, 0.0193]
+    assert list(rows["attractor"])[1] == "period-2"
 
 
 def test_console_script_reuses_stored_programs(tmp_path):
@@ -113,6 +133,7 @@ def test_console_script_reuses_stored_programs(tmp_path):
     assert [r.returncode for r in runs] == [0, 0], runs[0].stderr
     assert runs[0].stdout == runs[1].stdout
     assert json.loads(runs[0].stdout)["result"] == "verified"
+    first = runs[0].stdout
     stored = list((tmp_path / "programs").glob("gait-*.jwx"))
     assert len(stored) == 1
     cache = [sys.executable, "-m", "jaxwalk", "cache"]
@@ -122,6 +143,20 @@ def test_console_script_reuses_stored_programs(tmp_path):
     clear = subprocess.run([*cache, "clear"], env=env, capture_output=True, text=True)
     assert clear.returncode == 0 and "removed 1 stored program" in clear.stdout
     assert not list((tmp_path / "programs").glob("*.jwx"))
+    # A user who turns on JAX's own persistent compilation cache: it serves the
+    # second run, and jaxwalk's store stands aside (jaxlib 0.10.2 failed loading
+    # executables from both in one process).
+    env["JAX_COMPILATION_CACHE_DIR"] = str(tmp_path / "xla")
+    runs = [
+        subprocess.run(argv, env=env, capture_output=True, text=True, timeout=300)
+        for _ in range(2)
+    ]
+    assert [r.returncode for r in runs] == [0, 0], runs[1].stderr
+    assert runs[0].stdout == runs[1].stdout == first
+    assert not list((tmp_path / "programs").glob("*.jwx"))
+    assert any((tmp_path / "xla").iterdir())
+    info = subprocess.run(cache, env=env, capture_output=True, text=True)
+    assert "JAX's compilation cache is on" in info.stdout
 
 
 def test_simulate_command_and_more_error_paths(capsys):
@@ -164,6 +199,11 @@ def test_short_walk_unwritable_out_and_version(capsys, tmp_path):
     assert main([*argv, garcia]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["steps_walked"] == 6 and data["attractor"] == "period-1"
+    # Past the period doubling the same start does not repeat within the 3 kept
+    # steps: too short to say more (not "aperiodic").
+    assert main([*argv, garcia, "--set", "slope=0.0165"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["attractor"].startswith("too short to classify (3 steps")
     # An output file that cannot be written: a message and exit 2, no traceback.
     missing = tmp_path / "no" / "such" / "folder" / "g.json"
     argv = ["gait", "--model", "simplest", "--out", str(missing)]
@@ -172,3 +212,27 @@ def test_short_walk_unwritable_out_and_version(capsys, tmp_path):
     with pytest.raises(SystemExit) as e:
         main(["--version"])
     assert e.value.code == 0 and capsys.readouterr().out.startswith("jaxwalk ")
+
+
+def test_body_builds_the_walker_and_help_shows_an_example(capsys):
+    # The GB/T table at its reference body is exactly the preset: the same gait.
+    argv = ["gait", "--json", "--body", "1.57,52,female", "--table", "gbt17245"]
+    assert main(argv) == 0
+    body = json.loads(capsys.readouterr().out)
+    assert main(["gait", "--json"]) == 0
+    preset = json.loads(capsys.readouterr().out)
+    assert body["speed_m_per_s"] == preset["speed_m_per_s"]
+    for bad, message in [
+        ("1.7,60", "HEIGHT,MASS,SEX"),
+        ("tall,60,female", "must be numbers"),
+        ("1.7,60,other", "sex must be"),
+    ]:
+        assert main(["gait", "--body", bad]) == 2
+        assert message in capsys.readouterr().err
+    assert main(["gait", "--body", "1.7,60,male", "--model", "compass"]) == 2
+    assert "kneed walker" in capsys.readouterr().err
+    for command in ("gait", "sweep", "walk", "bifurcation", "cache"):
+        with pytest.raises(SystemExit):
+            main([command, "--help"])
+        example = capsys.readouterr().out.strip().splitlines()[-1]
+        assert example.startswith(f"example: jaxwalk {command}")

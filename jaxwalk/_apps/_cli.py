@@ -24,8 +24,16 @@ class UserError(Exception):
 def _build_model(args):
     import jaxwalk as jw
 
+    if args.params is not None and args.body is not None:
+        raise UserError("pass either --params FILE or --body HEIGHT,MASS,SEX, not both")
+    if args.body is not None and args.model != "kneed":
+        raise UserError(
+            f"--body builds a kneed walker; it cannot be used with --model {args.model}"
+        )
     if args.params is not None:
         model = jw.load_model(args.params)
+    elif args.body is not None:
+        model = jw.presets.from_body(*_parse_body(args.body), table=args.table)
     else:
         # The kneed walker's preset; each other class's anchor walker (Bhounsule's
         # compass walker, Garcia's simplest walker at slope 0.009).
@@ -48,6 +56,23 @@ def _build_model(args):
         except ValueError:
             raise UserError(f"--set {name}: {value!r} is not a number") from None
     return dataclasses.replace(model, **changes) if changes else model
+
+
+def _parse_body(text):
+    """`HEIGHT,MASS,SEX` (m, kg, female|male) for `presets.from_body`."""
+    parts = [p.strip() for p in text.split(",")]
+    if len(parts) != 3:
+        raise UserError(
+            f"--body expects HEIGHT,MASS,SEX (m, kg, female|male), e.g. "
+            f"1.70,60,female; got {text!r}"
+        )
+    try:
+        height, mass = float(parts[0]), float(parts[1])
+    except ValueError:
+        raise UserError(
+            f"--body: height and mass must be numbers (m, kg); got {text!r}"
+        ) from None
+    return height, mass, parts[2].lower()
 
 
 def _jsonable(x):
@@ -219,6 +244,18 @@ def _write_csv(args, obj):
         obj.to_csv(args.csv, force=args.force)
 
 
+def _write_table(args, columns):
+    """`--csv FILE`: the columns as a CSV table (one row each), atomically."""
+    import pandas as pd
+
+    from .._io import write_text
+
+    with _writing(args.csv):
+        write_text(
+            args.csv, pd.DataFrame(columns).to_csv(index=False), force=args.force
+        )
+
+
 def _cmd_sweep(args, model):
     import jaxwalk as jw
 
@@ -259,6 +296,10 @@ def _cmd_sweep(args, model):
     return 0 if sw.ok.any() else 1
 
 
+#: The longest period a walk looks for (`walk`'s default `max_period`).
+_MAX_PERIOD = 8
+
+
 def _cmd_walk(args, model):
     import jaxwalk as jw
 
@@ -279,7 +320,7 @@ def _cmd_walk(args, model):
     # longest period looked for shrinks to what the kept steps can show (walk
     # needs more than 2 x max_period of them).
     transient = args.steps // 2 if args.transient is None else args.transient
-    max_period = max(1, min(8, (args.steps - transient - 1) // 2))
+    max_period = max(1, min(_MAX_PERIOD, (args.steps - transient - 1) // 2))
     w = jw.walk(
         model,
         start,
@@ -304,8 +345,16 @@ def _cmd_walk(args, model):
             n = len(jw.plot.frames(sim, model, fps=args.fps))
             steps = int(np.sum(np.asarray(sim.alive)))
             print(f"wrote {args.animate} ({steps} steps, {n} frames)", file=sys.stderr)
+    attractor = w.kind()
+    if max_period < _MAX_PERIOD and int(w.period) == 0:
+        # No repeat within the few periods a short walk can show: say so rather
+        # than call it aperiodic.
+        attractor = (
+            f"too short to classify ({args.steps - transient} steps after the "
+            f"transient; {2 * _MAX_PERIOD + 1} show periods up to {_MAX_PERIOD})"
+        )
     data = {
-        "attractor": w.kind(),
+        "attractor": attractor,
         "steps_walked": int(w.steps_walked),
         "mean_speed_m_per_s": float(w.mean_speed),
         "final_state": _jsonable(np.asarray(w.sections)[int(w.steps_walked) - 1])
@@ -313,10 +362,25 @@ def _cmd_walk(args, model):
         else None,
     }
     _write_out(args, data)
+    if args.csv is not None:
+        sections = np.asarray(w.sections)
+        _write_table(
+            args,
+            {
+                "step": np.arange(1, len(sections) + 1),
+                "completed": np.asarray(w.alive),
+                "step_time [s]": np.asarray(w.step_time),
+                "step_length [m]": np.asarray(w.step_length),
+                "speed [m/s]": np.asarray(w.speed),
+                "q1 [rad]": sections[:, 0],
+                "q1dot [rad/s]": sections[:, 1],
+                "q2dot [rad/s]": sections[:, 2],
+            },
+        )
     if args.json:
         print(json.dumps(data, indent=2))
     else:
-        print(w)
+        print(w if attractor == w.kind() else f"{w}\n  attractor: {attractor}")
     return 1 if bool(w.fell) else 0
 
 
@@ -364,6 +428,17 @@ def _cmd_bifurcation(args, model):
         )
     ]
     _write_out(args, data)
+    if args.csv is not None:
+        _write_table(
+            args,
+            {
+                args.parameter: [r["value"] for r in data],
+                "period1_exists": [r["period1_exists"] for r in data],
+                "period1_stable": [r["period1_stable"] for r in data],
+                "attractor": [r["attractor"] for r in data],
+                "mean_speed [m/s]": [r["mean_speed_m_per_s"] for r in data],
+            },
+        )
     if args.json:
         print(json.dumps(data, indent=2))
     else:
@@ -395,7 +470,11 @@ def _cmd_cache(args):
         print(f"removed {n} stored program(s) from {_cache.cache_dir()}")
         return 0
     entries = _cache.cache_entries()
-    state = "on" if _cache.cache_enabled() else "off (JAXWALK_CACHE=0 or EQX_ON_ERROR)"
+    state = (
+        "on"
+        if _cache.cache_enabled()
+        else "off (JAXWALK_CACHE=0, EQX_ON_ERROR, or JAX's compilation cache is on)"
+    )
     print(f"program cache: {_cache.cache_dir()} ({state})")
     total = sum(size for _, size in entries)
     print(f"{len(entries)} program(s), {total / 2**20:.1f} MiB")
@@ -442,12 +521,34 @@ def _parser():
         "--params", metavar="FILE", help="a .json/.toml parameter file (see load_model)"
     )
     common.add_argument(
+        "--body",
+        metavar="HEIGHT,MASS,SEX",
+        help="a kneed walker built from a body: height (m), mass (kg), female|male "
+        "(presets.from_body), e.g. 1.70,60,female",
+    )
+    common.add_argument(
+        "--table",
+        choices=("de_leva", "gbt17245"),
+        default="de_leva",
+        help="segment table for --body (gbt17245: the paper's adult female table)",
+    )
+    common.add_argument(
         "--out", metavar="FILE", help="also write the result as JSON to FILE"
     )
     common.add_argument("--force", action="store_true", help="overwrite --out FILE")
     sub = p.add_subparsers(dest="command", required=True)
-    sub.add_parser("gait", parents=[common], help="find a periodic gait")
-    s = sub.add_parser("sensitivity", parents=[common], help="d output / d field")
+    sub.add_parser(
+        "gait",
+        epilog="example: jaxwalk gait --set foot_radius=0.3 --json",
+        parents=[common],
+        help="find a periodic gait",
+    )
+    s = sub.add_parser(
+        "sensitivity",
+        epilog="example: jaxwalk sensitivity --output spectral_radius --body 1.70,60,female",
+        parents=[common],
+        help="d output / d field",
+    )
     s.add_argument(
         "--output",
         default="speed",
@@ -460,9 +561,19 @@ def _parser():
             "spectral_radius",
         ),
     )
-    w = sub.add_parser("simulate", parents=[common], help="simulate steps from a state")
+    w = sub.add_parser(
+        "simulate",
+        epilog="example: jaxwalk simulate --steps 4 --out sim.json",
+        parents=[common],
+        help="simulate steps from a state",
+    )
     w.add_argument("--steps", type=int, default=10)
-    sw = sub.add_parser("sweep", parents=[common], help="gaits on a parameter grid")
+    sw = sub.add_parser(
+        "sweep",
+        epilog="example: jaxwalk sweep --axis foot_radius=0.30:0.33:4 --axis slope=0.19,0.2 --gradients --csv sweep.csv",
+        parents=[common],
+        help="gaits on a parameter grid",
+    )
     sw.add_argument(
         "--axis",
         action="append",
@@ -473,7 +584,10 @@ def _parser():
     sw.add_argument("--gradients", action="store_true", help="exact d speed / d field")
     sw.add_argument("--csv", metavar="FILE", help="write the table as CSV")
     wk = sub.add_parser(
-        "walk", parents=[common], help="walk many steps; classify the attractor"
+        "walk",
+        epilog="example: jaxwalk walk --steps 6 --animate walk.gif --csv steps.csv",
+        parents=[common],
+        help="walk many steps; classify the attractor",
     )
     wk.add_argument("--steps", type=int, default=300)
     wk.add_argument("--transient", type=int, default=None)
@@ -482,16 +596,23 @@ def _parser():
     )
     wk.add_argument("--animate-steps", type=int, default=6, help="steps in the film")
     wk.add_argument("--fps", type=float, default=20.0, help="film frames per second")
+    wk.add_argument("--csv", metavar="FILE", help="write the per-step table as CSV")
     bf = sub.add_parser(
-        "bifurcation", parents=[common], help="attractors along a parameter"
+        "bifurcation",
+        epilog="example: jaxwalk bifurcation --values 0.17:0.21:9 --plot bif.png --csv bif.csv",
+        parents=[common],
+        help="attractors along a parameter",
     )
     bf.add_argument("--parameter", default="slope")
     bf.add_argument("--values", required=True, metavar="START:STOP:N")
     bf.add_argument("--steps", type=int, default=400)
     bf.add_argument("--transient", type=int, default=None)
     bf.add_argument("--plot", metavar="FILE.png")
+    bf.add_argument("--csv", metavar="FILE", help="write the table as CSV")
     rp = sub.add_parser(
-        "reproduce", help="the paper's Figs 4-7 study, figures and report"
+        "reproduce",
+        epilog="example: jaxwalk reproduce --out study --points 5",
+        help="the paper's Figs 4-7 study, figures and report",
     )
     rp.add_argument("--out", required=True, metavar="DIR")
     rp.add_argument("--points", type=int, default=11)
@@ -499,9 +620,14 @@ def _parser():
     rp.add_argument("--transient", type=int, default=200)
     rp.add_argument("--force", action="store_true", help="overwrite existing files")
     ch = sub.add_parser(
-        "cache", help="the stored compiled programs: info (default) or clear"
+        "cache",
+        epilog="example: jaxwalk cache clear",
+        help="the stored compiled programs: info (default) or clear",
     )
     ch.add_argument("action", nargs="?", choices=("info", "clear"), default="info")
+    for command in sub.choices.values():
+        # The example under each command's --help stays one copyable line.
+        command.formatter_class = argparse.RawDescriptionHelpFormatter
     return p
 
 
