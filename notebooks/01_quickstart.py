@@ -6,17 +6,16 @@
 # stability, rank the body parameters by how much they move the walking speed, and
 # draw a few steps.
 #
-# (A jupytext `py:percent` file: open it in Jupyter with jupytext, or run it as a
-# script.)
+# (`01_quickstart.ipynb` and `01_quickstart.py` are a jupytext pair: the notebook
+# holds the outputs, the script the same cells as plain Python; `jupytext --sync`
+# brings either up to date with the other.)
 
 # %%
 import jax
 
 jax.config.update("jax_enable_x64", True)
 
-import matplotlib
-
-matplotlib.use("Agg")
+import matplotlib.pyplot as plt
 import numpy as np
 
 import jaxwalk as jw
@@ -43,7 +42,7 @@ print(
 
 # %%
 ax = jw.plot.multipliers(gait)
-ax.figure.savefig("quickstart_multipliers.png", dpi=80)
+plt.show()
 
 # %% [markdown]
 # Exact speed gradients (implicit differentiation through the fixed point), ranked
@@ -58,6 +57,17 @@ print(sens)
 # coloured by leg, round feet as arcs), and as a film.
 
 # %%
-fig = jw.plot.snapshots(walk, walker, count=10, path="quickstart_walk.png")
+fig = jw.plot.snapshots(walk, walker, count=10)
+plt.show()
+
+# %% [markdown]
+# A film is a file: `animate` writes a GIF here (next to the notebook) that you can
+# share or put in a slide, and the notebook shows it.
+
+# %%
+from IPython.display import Image
+
 anim = jw.plot.animate(walk, walker, "quickstart_walk.gif", fps=15)
+plt.close("all")  # the film is shown below, not its first frame
 print("film frames:", len(jw.plot.frames(walk, walker, fps=15)))
+Image(filename="quickstart_walk.gif")

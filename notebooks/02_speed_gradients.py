@@ -15,9 +15,7 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 
-import matplotlib
-
-matplotlib.use("Agg")
+import matplotlib.pyplot as plt
 
 import jaxwalk as jw
 
@@ -35,7 +33,7 @@ print(sens)
 ax = jw.plot.sensitivity(sens)
 ax.set_title("elasticity of walking speed, GB/T female walker")
 ax.figure.tight_layout()
-ax.figure.savefig("speed_elasticities.png", dpi=80)
+plt.show()
 e_g = float(sens.elasticity.gravity)
 print(f"gravity elasticity: {e_g:.10f} (theory 0.5; off by {abs(e_g - 0.5):.1e})")
 

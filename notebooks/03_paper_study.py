@@ -20,9 +20,6 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 
-import matplotlib
-
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
@@ -90,7 +87,7 @@ for ax, (title, (sw, dvdx, walks, curves, label, unit)) in zip(
     ax.set_xlabel(f"{sw.axes[0].name} ({unit})")
     ax.legend(fontsize=8)
 fig.tight_layout()
-fig.savefig("paper_study.png", dpi=80)
+plt.show()
 
 # %% [markdown]
 # The paper's statistic: Pearson's r between the parameter and the (long-run)

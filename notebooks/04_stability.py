@@ -15,9 +15,6 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 
-import matplotlib
-
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
@@ -82,7 +79,7 @@ ax2.set_xlabel("slope (rad)")
 ax2.set_ylabel("|multiplier|")
 ax2.set_yscale("log")
 fig.tight_layout()
-fig.savefig("stability_branch.png", dpi=80)
+plt.show()
 
 # %% [markdown]
 # ## The period-2 gait born at the doubling
@@ -100,7 +97,7 @@ assert g2.period == 2 and w2.kind() == "period-2"
 ax = jw.plot.multipliers(g2, label="period-2 gait")
 jw.plot.multipliers(gait, ax=ax, label="period-1 gait, slope 0.2")
 ax.legend(fontsize=8)
-ax.figure.savefig("stability_multipliers.png", dpi=80)
+plt.show()
 
 # %% [markdown]
 # ## The bifurcation diagram
@@ -116,4 +113,4 @@ diagram = jw.bifurcation(walker, "slope", slopes, steps=steps, transient=transie
 print(diagram)
 ax = jw.plot.bifurcation(diagram)
 ax.set_title("GB/T female walker")
-ax.figure.savefig("stability_bifurcation.png", dpi=80)
+plt.show()

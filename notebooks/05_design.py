@@ -21,9 +21,6 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 import jax.numpy as jnp
-import matplotlib
-
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
@@ -161,4 +158,4 @@ ax.set_xlabel("iteration")
 ax.set_ylabel("speed (m/s)")
 ax.set_title("projected gradient ascent")
 fig.tight_layout()
-fig.savefig("design_history.png", dpi=80)
+plt.show()

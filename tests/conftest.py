@@ -1,7 +1,9 @@
 """Strict numerics for every test: float64 on before anything is traced. The
-stored-program cache lives in a fresh folder for the session (shared with the
-subprocess tests through the environment), so a run never reads programs that
-an earlier run or another checkout left."""
+stored-program cache lives in a fresh folder for the session, shared through the
+environment with the xdist workers, the subprocess tests and the notebook kernels,
+so a run never reads programs that an earlier run or another checkout left.
+(JAX's own persistent compilation cache stays off: with it on, jaxwalk's store
+stands aside, and the store is what tests/test_cache.py tests.)"""
 
 import os
 import tempfile

@@ -1,71 +1,146 @@
-"""Every notebook runs as a script in-process, in its small `JAXWALK_QUICK=1` size
-(they share compiled functions with the tests), and its results are checked."""
+"""The notebooks are notebooks: each `NAME.ipynb` (committed with the outputs of a
+full-size run) is the jupytext pair of `NAME.py` (py:percent) with the same cells,
+and each runs through a Jupyter kernel (nbclient), at its small `JAXWALK_QUICK=1`
+size, with its results checked. The kernels inherit the session's stored-program
+and compilation caches (tests/conftest.py), so they load what the tests compiled."""
 
-import runpy
+import json
 from pathlib import Path
 
+import jupytext
+import nbformat
 import numpy as np
 import pytest
-from PIL import Image
+from nbclient import NotebookClient
 
 NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
+NAMES = (
+    "01_quickstart",
+    "02_speed_gradients",
+    "03_paper_study",
+    "04_stability",
+    "05_design",
+)
+
+
+def _images(nb, kind="image/png"):
+    """Outputs of `kind` over the notebook's code cells."""
+    return [
+        o
+        for c in nb.cells
+        if c.cell_type == "code"
+        for o in c.get("outputs", [])
+        if kind in o.get("data", {})
+    ]
+
+
+def test_every_notebook_is_a_pair():
+    # (`_execute.py` is the tool that runs them at full size, not a notebook.)
+    scripts = {p.stem for p in NOTEBOOKS.glob("*.py") if not p.stem.startswith("_")}
+    assert scripts == set(NAMES)
+    assert {p.stem for p in NOTEBOOKS.glob("*.ipynb")} == set(NAMES)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_pair_in_sync_and_rendered(name):
+    """The committed notebook has the script's cells, in order, and the plots of its
+    run (so GitHub shows them)."""
+    script = jupytext.read(NOTEBOOKS / f"{name}.py")
+    notebook = nbformat.read(NOTEBOOKS / f"{name}.ipynb", as_version=4)
+    cells = lambda nb: [(c.cell_type, c.source.strip()) for c in nb.cells]  # noqa: E731
+    assert cells(notebook) == cells(script)
+    assert _images(notebook), f"{name}.ipynb holds no plot: run it and commit it"
+    code = [c for c in notebook.cells if c.cell_type == "code"]
+    assert all(c.get("execution_count") for c in code), f"{name}.ipynb: not all run"
+    assert not any(
+        o.get("output_type") == "error" for c in code for o in c.get("outputs", [])
+    )
 
 
 @pytest.fixture
-def run(tmp_path, monkeypatch):
+def execute(tmp_path, monkeypatch):
+    """Run notebook `name` through a python3 kernel in `tmp_path`, with `checks` (a
+    Python expression) evaluated in a last cell: `(its JSON value, the notebook)`."""
     monkeypatch.setenv("JAXWALK_QUICK", "1")
-    monkeypatch.chdir(tmp_path)
 
-    def run(name):
-        import matplotlib.pyplot as plt
-
-        try:
-            return runpy.run_path(str(NOTEBOOKS / name))
-        finally:
-            plt.close("all")
-
-    return run
-
-
-def test_every_notebook_is_tested():
-    tested = {"01_quickstart.py", "02_speed_gradients.py", "03_paper_study.py"}
-    tested |= {"04_stability.py", "05_design.py"}
-    assert {p.name for p in NOTEBOOKS.glob("*.py")} == tested
-
-
-def test_quickstart(run, tmp_path):
-    ns = run("01_quickstart.py")
-    assert ns["gait"].result == ns["jw"].RESULTS.successful
-    assert (tmp_path / "quickstart_walk.png").stat().st_size > 1000
-    with Image.open(tmp_path / "quickstart_walk.gif") as im:
-        assert im.n_frames == len(
-            ns["jw"].plot.frames(ns["walk"], ns["walker"], fps=15)
+    def execute(name, checks):
+        nb = jupytext.read(NOTEBOOKS / f"{name}.py")
+        nb.cells.append(
+            nbformat.v4.new_code_cell(
+                f"import json as _json\nprint('CHECKS', _json.dumps({checks}))"
+            )
         )
+        NotebookClient(
+            nb,
+            timeout=900,
+            kernel_name="python3",
+            resources={"metadata": {"path": str(tmp_path)}},
+        ).execute()
+        text = "".join(
+            o.get("text", "")
+            for o in nb.cells[-1].outputs
+            if o.get("output_type") == "stream"
+        )
+        return json.loads(text.split("CHECKS", 1)[1]), nb
+
+    return execute
 
 
-def test_speed_gradients(run):
-    ns = run("02_speed_gradients.py")
-    assert ns["worst"] < 1e-5  # exact vs finite differences, all 12 fields
-    assert len(ns["rows"]) == 12
-    np.testing.assert_allclose(float(ns["sens"].elasticity.gravity), 0.5, atol=1e-7)
+def test_quickstart(execute, tmp_path):
+    got, nb = execute(
+        "01_quickstart",
+        "dict(ok=bool(gait.ok), frames=len(jw.plot.frames(walk, walker, fps=15)))",
+    )
+    assert got["ok"]
+    assert len(_images(nb)) >= 2  # the multipliers and the strip of poses
+    assert _images(nb, "image/gif")  # the film, shown inline
+    from PIL import Image
+
+    with Image.open(tmp_path / "quickstart_walk.gif") as im:
+        assert im.n_frames == got["frames"]
 
 
-def test_paper_study(run, tmp_path):
-    ns = run("03_paper_study.py")
-    assert (tmp_path / "paper_study.png").exists()
-    for title, (sw, dvdx, *_rest) in ns["results"].items():
-        assert sw.ok.all(), title
-        assert (dvdx > 0).all(), title  # every figure: speed rises along x
+def test_speed_gradients(execute):
+    got, nb = execute(
+        "02_speed_gradients",
+        "dict(worst=float(worst), rows=len(rows), e_g=float(sens.elasticity.gravity))",
+    )
+    assert got["worst"] < 1e-5  # exact vs finite differences, all 12 fields
+    assert got["rows"] == 12
+    np.testing.assert_allclose(got["e_g"], 0.5, atol=1e-7)
+    assert _images(nb)
 
 
-def test_stability(run):
-    ns = run("04_stability.py")
-    assert 0.1835 < ns["pd"] < 0.1850 and 0.1225 < ns["fold"] < 0.1235
-    assert ns["g2"].period == 2 and bool(ns["g2"].stable)
-    assert ns["diagram"].kinds()[1] == "period-1"
+def test_paper_study(execute):
+    got, nb = execute(
+        "03_paper_study",
+        "{t: [bool(sw.ok.all()), bool((d > 0).all())]"
+        " for t, (sw, d, *_r) in results.items()}",
+    )
+    assert len(got) == 4
+    for title, (ok, rising) in got.items():
+        assert ok, title
+        assert rising, title  # every figure: speed rises along x
+    assert _images(nb)
 
 
-def test_design(run):
-    ns = run("05_design.py")
-    np.testing.assert_array_equal(ns["u"], 1.0)  # the upper corner of the box
-    assert ns["v_opt"] > ns["v0"] * 1.05
+def test_stability(execute):
+    got, nb = execute(
+        "04_stability",
+        "dict(pd=float(pd), fold=float(fold), period=int(g2.period),"
+        " stable=bool(g2.stable), kind=diagram.kinds()[1])",
+    )
+    assert 0.1835 < got["pd"] < 0.1850 and 0.1225 < got["fold"] < 0.1235
+    assert got["period"] == 2 and got["stable"]
+    assert got["kind"] == "period-1"
+    assert len(_images(nb)) >= 3
+
+
+def test_design(execute):
+    got, nb = execute(
+        "05_design",
+        "dict(u=np.asarray(u).tolist(), v_opt=float(v_opt), v0=float(v0))",
+    )
+    np.testing.assert_array_equal(got["u"], 1.0)  # the upper corner of the box
+    assert got["v_opt"] > got["v0"] * 1.05
+    assert _images(nb)
