@@ -18,6 +18,7 @@ def test_summary_reports_speed_and_stability(gbt_gait):
     assert "Floquet multipliers" in text
 
 
+@pytest.mark.smoke
 def test_gbt_period_one_gait_is_the_one_the_walker_walks_near(gbt, gbt_gait):
     # The GB/T preset has (at least) two period-1 gaits. The default guess finds the
     # one a released walker stays near: 80 steps from it (perturbed by 1e-3) do not

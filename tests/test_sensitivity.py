@@ -21,6 +21,7 @@ def gbt_speed_sensitivity(gbt, gbt_gait):
     return jw.sensitivity(gbt, "speed", guess=gbt_gait)
 
 
+@pytest.mark.smoke
 def test_sensitivity_matches_finite_differences_for_every_field(
     gbt, gbt_gait, gbt_speed_sensitivity
 ):

@@ -51,6 +51,7 @@ def test_sweep_auto_strategy_may_leave_the_family(gbt, gbt_gait):
     assert float(s.gait.speed[0]) > 2.3 and float(s.gait.spectral_radius[0]) > 5
 
 
+@pytest.mark.smoke
 def test_sweep_equals_find_gait_point_by_point(gbt, gbt_sweep, gbt_gait):
     s = gbt_sweep
     for i, r in enumerate(RADII[:3]):
@@ -64,6 +65,7 @@ def test_sweep_equals_find_gait_point_by_point(gbt, gbt_sweep, gbt_gait):
             )
 
 
+@pytest.mark.smoke
 def test_sweep_gradients_equal_sensitivity(gbt, gbt_sweep, gbt_gait):
     s = gbt_sweep
     model = dataclasses.replace(gbt, foot_radius=0.33, slope=0.21)
