@@ -98,6 +98,48 @@ def test_one_program_with_and_without_a_guess(garcia_gait):
     assert g.ok and _cache.COUNTS == before
 
 
+#: A child process: a small GB/T sweep with speed gradients (its fronts of 3 and
+#: the gradients run the batched kernels), printed with the cache counts.
+SWEEP_CHILD = textwrap.dedent(
+    """
+    import jax
+    jax.config.update("jax_enable_x64", True)
+    import numpy as np
+    import jaxwalk as jw
+    from jaxwalk import _cache
+    s = jw.sweep(jw.presets.gb_female(), foot_radius=[0.30, 0.31, 0.32],
+                 slope=[0.19, 0.2], gradients=("speed",))
+    d = np.asarray(s.gradients["speed"].foot_radius)
+    print(repr(np.asarray(s.gait.speed).tolist()), repr(d.tolist()))
+    print(_cache.COUNTS["compiled"])
+    """
+)
+
+
+def test_sweep_kernels_are_stored_and_loaded():
+    # The session's store (shared with the other tests): whoever runs the batched
+    # kernels first compiles and stores them; this second process must load all.
+    env = dict(os.environ)
+    env.pop("EQX_ON_ERROR", None)
+    runs = [
+        subprocess.run(
+            [sys.executable, "-c", SWEEP_CHILD],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=600,
+        )
+        for _ in range(2)
+    ]
+    assert [r.returncode for r in runs] == [0, 0], runs[0].stderr
+    first, second = (r.stdout.splitlines() for r in runs)
+    assert first[0] == second[0]  # the same speeds and gradients, to the bit
+    assert second[1] == "0"  # nothing compiled: gait, gait-batch, derivative-batch
+    stored = {p.name.split("-")[0] for p in _cache.cache_dir().glob("*.jwx")}
+    assert {"gait", "derivative"} <= stored
+    assert any(_cache.cache_dir().glob("gait-batch-*.jwx"))
+
+
 def test_sweep_and_find_gait_share_one_program(garcia_gait):
     # A one-point sweep solves with the unbatched gait program; it must be the one
     # `find_gait` runs (the same arguments bound the same way), not a second one.

@@ -2,7 +2,7 @@
 
 - `_table`: the `Sweep` result (the grid, its gaits and gradients, tables);
 - `_kernels`: the batched programs and padded chunks (`solve_many`, `gradients_many`);
-- `_scheduler`: `sweep` itself: the grid's walkers, fronts of warm starts, retries;
+- `_scheduler`: `sweep` itself: the grid's walkers, lines of warm starts, retries;
 - `_gradients`: exact gradients on the verified points.
 """
 

@@ -7,14 +7,17 @@ import jax.tree_util as jtu
 import numpy as np
 
 from .._batch import run_chunked, take
+from .._cache import cached
 from .._gait import as_plan, solve_gait
 from .._sensitivity import gait_derivatives
 
 __all__ = ["solve_many", "gradients_many", "device_count", "round_up", "SERIAL_MAX"]
 
 
-# The batched kernels are not stored: jaxlib 0.10.2 crashed (segfault) serialising
-# the batched spectral-radius gradient, and a sweep amortises its compile anyway.
+# Stored like the other entry points (`_cache`): a new process's first sweep loads
+# them. (The batched spectral-radius gradient, which jaxlib 0.10.2 crashed
+# serialising, is not among them: it runs point by point, `_gradients`.)
+@cached("gait-batch")
 @eqx.filter_jit
 def _solve_batch(models, x0s, period, tol, max_steps, integrator, plan):
     return jax.vmap(
@@ -22,6 +25,7 @@ def _solve_batch(models, x0s, period, tol, max_steps, integrator, plan):
     )(models, x0s)
 
 
+@cached("derivative-batch")
 @eqx.filter_jit
 def _derivative_batch(models, x0s, outputs, period, tol, max_steps, integrator):
     # Gradients start from verified gait states: Newton alone (the plan runs no
