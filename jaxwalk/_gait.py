@@ -595,6 +595,30 @@ def _flat_tangent(model, t_model):
     return jax.flatten_util.ravel_pytree(filled)[0]
 
 
+def _fixed_point(
+    model, x0, plan, period, tol, max_steps, integrator, root_finder, at_guess
+):
+    """`find_fixed_point`, or with `at_guess` the stride evaluated at `x0` taken as
+    the fixed point (no Newton: `x0` is a gait already verified, e.g. a sweep's;
+    the verification of `gait_at` still judges it)."""
+    if not at_guess:
+        return find_fixed_point(
+            model, x0, period, tol, max_steps, integrator, root_finder, plan
+        )
+    jac, aux = jax.jacfwd(
+        lambda y: _with_aux(stride_power(model, y, period, integrator)),
+        has_aux=True,
+    )(x0)
+    return (
+        x0,
+        jac,
+        aux,
+        optx.RESULTS.successful,
+        jnp.asarray(FROM_GUESS),
+        jnp.asarray(1),
+    )
+
+
 @eqx.filter_custom_jvp
 def gait_point(
     model,
@@ -606,6 +630,7 @@ def gait_point(
     max_steps,
     integrator,
     root_finder=None,
+    at_guess=False,
 ):
     """The fixed point `x*` of `P^k` from `x0`, the first-order outputs there and the
     evaluation of the stride at `x*`: `(x*, values (5,), (∂P/∂x, P^k(x*), records,
@@ -619,8 +644,8 @@ def gait_point(
     transposable, so `jax.grad` works too. `x0` and `plan` (the attempts,
     `as_plan`) carry no derivative.
     """
-    x, jac, (xk, records), result, strategy, strides = find_fixed_point(
-        model, x0, period, tol, max_steps, integrator, root_finder, plan
+    x, jac, (xk, records), result, strategy, strides = _fixed_point(
+        model, x0, plan, period, tol, max_steps, integrator, root_finder, at_guess
     )
     return x, _values(model, records), (jac, xk, records, result, strategy, strides)
 
@@ -635,12 +660,18 @@ def _gait_point_jvp(
     max_steps,
     integrator,
     root_finder=None,
+    at_guess=False,
 ):
     model, x0, plan = primals
     t_model = tangents[0]
-    x, _, _, result, strategy, strides = find_fixed_point(
-        model, x0, period, tol, max_steps, integrator, root_finder, plan
-    )
+    if at_guess:
+        # The joint Jacobian below holds everything the evaluation at `x0` gives.
+        x, result = x0, optx.RESULTS.successful
+        strategy, strides = jnp.asarray(FROM_GUESS), jnp.asarray(1)
+    else:
+        x, _, _, result, strategy, strides = find_fixed_point(
+            model, x0, period, tol, max_steps, integrator, root_finder, plan
+        )
     flat, rebuild = _split(model)
     n = x.shape[0]
 
@@ -704,13 +735,17 @@ def gait_at(
     strategy="auto",
     *,
     radius_tangent=True,
+    at_guess=False,
 ):
     """The verified `Gait` from guess `x0` (traceable; see `find_gait`).
 
     Its `state` and outputs are differentiable in `model` (`gait_point`); its
     `spectral_radius` too when `radius_tangent` (the rule costs a second-order pass
     to compile, so callers that never differentiate it turn it off). `multipliers`
-    carry no derivative (differentiate `spectral_radius`)."""
+    carry no derivative (differentiate `spectral_radius`). `at_guess`: `x0` is a
+    gait already found (a sweep's): no Newton, the stride at `x0` is verified and
+    differentiated as it stands (what Newton from that state returns anyway: its
+    first step is below `tol`)."""
     default = jnp.asarray(model.default_guess(), dtype=jnp.float64)
     # `NO_GUESS` (what `prepare` passes for "no guess") is the model's default:
     # the same compiled program serves calls with and without a guess.
@@ -727,6 +762,7 @@ def gait_at(
         max_steps=max_steps,
         integrator=integrator,
         root_finder=root_finder,
+        at_guess=at_guess,
     )
     residual = jnp.max(jnp.abs(xk - x))
     multipliers = jnp.linalg.eigvals(jax.lax.stop_gradient(jac))

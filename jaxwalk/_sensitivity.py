@@ -90,10 +90,13 @@ def gait_derivatives(
     integrator,
     root_finder=None,
     strategy="auto",
+    *,
+    at_guess=False,
 ):
     """`(gradients, values, elasticities, gait)`: `d output / d field` for each of
     `outputs` (dicts of model-shaped pytrees and scalars, NaN without a gait) and the
-    `Gait` from `x0`, in one program.
+    `Gait` from `x0`, in one program (`at_guess`: `x0` is a verified gait, as in
+    `gait_at`).
 
     Forward mode over the fields through `gait_at`'s implicit rule: Newton runs once
     (a primal value), the Jacobian of the stride over `(x, fields)` once, and each
@@ -111,6 +114,7 @@ def gait_derivatives(
             root_finder,
             strategy,
             radius_tangent=radius,
+            at_guess=at_guess,
         )
         values = {o: getattr(gait, o) for o in outputs}
         return values, (values, gait)

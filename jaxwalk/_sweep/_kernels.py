@@ -28,12 +28,12 @@ def _solve_batch(models, x0s, period, tol, max_steps, integrator, plan):
 @cached("derivative-batch")
 @eqx.filter_jit
 def _derivative_batch(models, x0s, outputs, period, tol, max_steps, integrator):
-    # Gradients start from verified gait states: Newton alone (the plan runs no
-    # fallback).
+    # Gradients at verified gait states: no Newton (`at_guess`), one forward pass
+    # over `(x, fields)` a point.
     plan = as_plan("newton")
     return jax.vmap(
         lambda m, x: gait_derivatives(
-            m, x, outputs, period, tol, max_steps, integrator, None, plan
+            m, x, outputs, period, tol, max_steps, integrator, None, plan, at_guess=True
         )
     )(models, x0s)
 
