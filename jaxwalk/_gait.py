@@ -234,6 +234,14 @@ def verify_gait(model, x, records, residual, tol, period):
     return result, energy_error
 
 
+def _stride_jacobian(model, x, period, integrator):
+    """`(∂P^k/∂x, (P^k(x), records))` at `x`: one forward pass, 3 tangents."""
+    return jax.jacfwd(
+        lambda y: _with_aux(stride_power(model, y, period, integrator)),
+        has_aux=True,
+    )(x)
+
+
 def _with_aux(out):
     xk, records = out
     return xk, (xk, records)
@@ -408,10 +416,7 @@ def newton(
         f = finite_residual(aux[0] - x)
         jac = (jac - jnp.outer(f, grad_m)) / m
     else:
-        jac, aux = jax.jacfwd(
-            lambda y: _with_aux(stride_power(model, y, period, integrator)),
-            has_aux=True,
-        )(x)
+        jac, aux = _stride_jacobian(model, x, period, integrator)
         jac = jac - jnp.eye(x.shape[0])
     return x, jac + jnp.eye(x.shape[0]), aux, sol.result, sol.stats["num_steps"]
 
@@ -605,10 +610,7 @@ def _fixed_point(
         return find_fixed_point(
             model, x0, period, tol, max_steps, integrator, root_finder, plan
         )
-    jac, aux = jax.jacfwd(
-        lambda y: _with_aux(stride_power(model, y, period, integrator)),
-        has_aux=True,
-    )(x0)
+    jac, aux = _stride_jacobian(model, x0, period, integrator)
     return (
         x0,
         jac,
