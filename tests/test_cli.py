@@ -201,9 +201,12 @@ def test_short_walk_unwritable_out_and_version(capsys, tmp_path):
     assert data["steps_walked"] == 6 and data["attractor"] == "period-1"
     # Past the period doubling the same start does not repeat within the 3 kept
     # steps: too short to say more (not "aperiodic").
-    assert main([*argv, garcia, "--set", "slope=0.0165"]) == 0
-    data = json.loads(capsys.readouterr().out)
-    assert data["attractor"].startswith("too short to classify (3 steps")
+    gif = tmp_path / "short.gif"
+    assert main([*argv, garcia, "--set", "slope=0.0165", "--animate", str(gif)]) == 0
+    res = capsys.readouterr()
+    assert json.loads(res.out)["attractor"].startswith("too short to classify (3 steps")
+    assert "(6 steps," in res.err  # and it films them
+    assert gif.read_bytes()[:3] == b"GIF"
     # An output file that cannot be written: a message and exit 2, no traceback.
     missing = tmp_path / "no" / "such" / "folder" / "g.json"
     argv = ["gait", "--model", "simplest", "--out", str(missing)]
