@@ -8,11 +8,13 @@ import os
 import sys
 
 import numpy as np
+import pandas as pd
 
 from .._find import STRATEGIES
 from .._gait import STRATEGY_NAMES
 from .._io import PRESETS, base_model
 from .._models import MODELS
+from .._sensitivity import OUTPUTS
 
 __all__ = ["main"]
 
@@ -237,23 +239,15 @@ def _parse_values(text, flag):
         ) from None
 
 
-def _write_csv(args, obj):
+def _write_csv(args, frame):
+    """`--csv FILE`: a pandas DataFrame as CSV, atomically (an existing file needs
+    `--force`)."""
+    from .._io import write_text
+
     if getattr(args, "csv", None) is None:
         return
     with _writing(args.csv):
-        obj.to_csv(args.csv, force=args.force)
-
-
-def _write_table(args, columns):
-    """`--csv FILE`: the columns as a CSV table (one row each), atomically."""
-    import pandas as pd
-
-    from .._io import write_text
-
-    with _writing(args.csv):
-        write_text(
-            args.csv, pd.DataFrame(columns).to_csv(index=False), force=args.force
-        )
+        write_text(args.csv, frame.to_csv(index=False), force=args.force)
 
 
 def _cmd_sweep(args, model):
@@ -277,8 +271,8 @@ def _cmd_sweep(args, model):
         progress=None,
         **axes,
     )
-    _write_csv(args, sw)
     df = sw.to_dataframe()
+    _write_csv(args, df)
     if args.json:
         print(df.to_json(orient="records", indent=2))
     else:
@@ -364,18 +358,20 @@ def _cmd_walk(args, model):
     _write_out(args, data)
     if args.csv is not None:
         sections = np.asarray(w.sections)
-        _write_table(
+        _write_csv(
             args,
-            {
-                "step": np.arange(1, len(sections) + 1),
-                "completed": np.asarray(w.alive),
-                "step_time [s]": np.asarray(w.step_time),
-                "step_length [m]": np.asarray(w.step_length),
-                "speed [m/s]": np.asarray(w.speed),
-                "q1 [rad]": sections[:, 0],
-                "q1dot [rad/s]": sections[:, 1],
-                "q2dot [rad/s]": sections[:, 2],
-            },
+            pd.DataFrame(
+                {
+                    "step": np.arange(1, len(sections) + 1),
+                    "completed": np.asarray(w.alive),
+                    "step_time [s]": np.asarray(w.step_time),
+                    "step_length [m]": np.asarray(w.step_length),
+                    "speed [m/s]": np.asarray(w.speed),
+                    "q1 [rad]": sections[:, 0],
+                    "q1dot [rad/s]": sections[:, 1],
+                    "q2dot [rad/s]": sections[:, 2],
+                }
+            ),
         )
     if args.json:
         print(json.dumps(data, indent=2))
@@ -429,15 +425,17 @@ def _cmd_bifurcation(args, model):
     ]
     _write_out(args, data)
     if args.csv is not None:
-        _write_table(
+        _write_csv(
             args,
-            {
-                args.parameter: [r["value"] for r in data],
-                "period1_exists": [r["period1_exists"] for r in data],
-                "period1_stable": [r["period1_stable"] for r in data],
-                "attractor": [r["attractor"] for r in data],
-                "mean_speed [m/s]": [r["mean_speed_m_per_s"] for r in data],
-            },
+            pd.DataFrame(
+                {
+                    args.parameter: [r["value"] for r in data],
+                    "period1_exists": [r["period1_exists"] for r in data],
+                    "period1_stable": [r["period1_stable"] for r in data],
+                    "attractor": [r["attractor"] for r in data],
+                    "mean_speed [m/s]": [r["mean_speed_m_per_s"] for r in data],
+                }
+            ),
         )
     if args.json:
         print(json.dumps(data, indent=2))
@@ -552,14 +550,7 @@ def _parser():
     s.add_argument(
         "--output",
         default="speed",
-        choices=(
-            "speed",
-            "slope_speed",
-            "step_time",
-            "step_length",
-            "froude",
-            "spectral_radius",
-        ),
+        choices=tuple(OUTPUTS),
     )
     w = sub.add_parser(
         "simulate",
