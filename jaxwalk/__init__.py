@@ -6,6 +6,9 @@ from . import presets as presets
 from ._apps._reproduce import reproduce as reproduce
 from ._bifurcation import Bifurcation as Bifurcation
 from ._bifurcation import bifurcation as bifurcation
+from ._boundary import BOUNDARY_KINDS as BOUNDARY_KINDS
+from ._boundary import Curve as Curve
+from ._boundary import bifurcation_curve as bifurcation_curve
 from ._continuation import Branch as Branch
 from ._continuation import BranchPoint as BranchPoint
 from ._continuation import continuation as continuation
@@ -15,6 +18,7 @@ from ._find import STRATEGIES as STRATEGIES
 from ._find import find_gait as find_gait
 from ._gait import STRATEGY_NAMES as STRATEGY_NAMES
 from ._gait import Gait as Gait
+from ._hybrid import WALKING as WALKING
 from ._hybrid import Integrator as Integrator
 from ._hybrid import StepRecord as StepRecord
 from ._io import load_model as load_model

@@ -1,12 +1,15 @@
-"""Pseudo-arclength continuation of gait branches, with folds and period doublings.
+"""Pseudo-arclength continuation of gait branches, with their bifurcations.
 
 A branch is the curve `F(x, p) = P^k(x; p) - x = 0` in `(x, p)`. Each step predicts
 along the tangent (the null vector of `[∂F/∂x  ∂F/∂p]`, the implicit derivative
 `dx*/dp` up to scale), then corrects with Newton on `F = 0` plus the arclength
 condition `t · (y - y_pred) = 0`, so it passes through folds where `p` turns back.
-Two test functions mark bifurcations: `det(DP - I)` changes sign at a fold (a
-multiplier through +1), `det(DP + I)` at a period doubling (through -1). Each is
-located by the secant method along the branch to the corrector's tolerance.
+Three test functions mark bifurcations (`test_function`): `det(DP - I)` changes
+sign at a fold (a multiplier through +1), `det(DP + I)` at a period doubling
+(through -1), and a third at a Neimark–Sacker point (a complex pair through the
+unit circle; a real pair with product 1 changes its sign too, and is not kept).
+Each is located by the secant method along the branch to the corrector's
+tolerance.
 """
 
 import equinox as eqx
@@ -29,11 +32,19 @@ from ._hybrid import Integrator
 from ._results import is_successful
 from ._stride import stride_power
 
-__all__ = ["Branch", "BranchPoint", "continuation", "switch_branch"]
+__all__ = [
+    "Branch",
+    "BranchPoint",
+    "complex_pair",
+    "continuation",
+    "switch_branch",
+    "test_function",
+]
 
 
 class BranchPoint(eqx.Module):
-    """A bifurcation on a branch: `kind` (`"fold"` or `"period_doubling"`), the
+    """A bifurcation on a branch: `kind` (`"fold"`, `"period_doubling"` or
+    `"neimark_sacker"`: a complex pair of multipliers through the unit circle), the
     parameter `value`, section `state`, `multipliers` there, and `index` (it lies
     between branch points `index` and `index + 1`)."""
 
@@ -110,6 +121,24 @@ _EASY = 3
 _GROW = 1.5
 
 
+def test_function(kind, dp):
+    """The test function of a bifurcation `kind` at the stride Jacobian `dp`
+    `(n, n)`: `det(DP - I)` for a fold, `det(DP + I)` for a period doubling, and
+    for a Neimark–Sacker point `det² - tr·det + m₂ - 1` (`m₂` the sum of the
+    principal 2×2 minors; 3×3 only), zero when two multipliers have product 1 (a
+    complex pair on the unit circle, or a real pair `λ, 1/λ`: a neutral saddle)."""
+    eye = jnp.eye(dp.shape[0], dtype=dp.dtype)
+    if kind == "fold":
+        return jnp.linalg.det(dp - eye)
+    if kind == "period_doubling":
+        return jnp.linalg.det(dp + eye)
+    if kind == "neimark_sacker":
+        det, tr = jnp.linalg.det(dp), jnp.trace(dp)
+        minors = 0.5 * (tr**2 - jnp.trace(dp @ dp))
+        return det * det - tr * det + minors - 1.0
+    raise ValueError(f"no test function for {kind!r}")
+
+
 def _residual(model, apply, scale, period, integrator, y):
     m = apply(model, y[3] * scale)
     xk, records = stride_power(m, y[:3], period, integrator)
@@ -132,8 +161,9 @@ def _evaluate(model, apply, scale, period, tol, integrator, y):
     return dict(
         jac=jac,
         multipliers=mult,
-        fold=jnp.linalg.det(jac[:, :3]),
-        pd=jnp.linalg.det(dp + jnp.eye(3)),
+        fold=test_function("fold", dp),
+        pd=test_function("period_doubling", dp),
+        ns=test_function("neimark_sacker", dp),
         speed=out["speed"],
         step_time=out["step_time"],
         result=result,
@@ -275,23 +305,24 @@ def continuation(
             )
             break
         t_new = _tangent(ev_new["jac"], t)
-        for kind, key in (("fold", "fold"), ("period_doubling", "pd")):
+        for kind, key in _KINDS:
             if np.sign(float(ev[key])) != np.sign(float(ev_new[key])):
-                special.append(
-                    _locate(
-                        model,
-                        args,
-                        tol,
-                        integrator,
-                        kind,
-                        key,
-                        y,
-                        t,
-                        ev,
-                        y_new,
-                        len(pts) - 1,
-                    )
+                point = _locate(
+                    model,
+                    args,
+                    tol,
+                    integrator,
+                    kind,
+                    key,
+                    y,
+                    t,
+                    ev,
+                    y_new,
+                    len(pts) - 1,
                 )
+                # A product-1 pair that is real is a neutral saddle, no bifurcation.
+                if kind != "neimark_sacker" or complex_pair(point.multipliers):
+                    special.append(point)
         arc.append(arc[-1] + float(np.linalg.norm(y_new - y)))
         y, t, ev = y_new, t_new, ev_new
         pts.append((y, ev))
@@ -319,6 +350,16 @@ def continuation(
         apply=apply,
         scale=scale,
     )
+
+
+#: The bifurcations a branch is searched for: `(BranchPoint.kind, _evaluate key)`.
+_KINDS = (("fold", "fold"), ("period_doubling", "pd"), ("neimark_sacker", "ns"))
+#: A multiplier with |Im| above this is one of a complex pair.
+_COMPLEX = 1e-7
+
+
+def complex_pair(multipliers):
+    return bool(np.max(np.abs(np.imag(multipliers))) > _COMPLEX)
 
 
 #: Locating a test function's zero along the arc: at most this many secant steps,

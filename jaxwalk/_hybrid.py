@@ -15,7 +15,14 @@ from ._mechanics import (
 )
 from ._results import RESULTS
 
-__all__ = ["Integrator", "StepRecord", "ground_reaction", "section_to_state", "step"]
+__all__ = [
+    "WALKING",
+    "Integrator",
+    "StepRecord",
+    "ground_reaction",
+    "section_to_state",
+    "step",
+]
 
 
 _SOLVERS = {"dopri8": diffrax.Dopri8, "tsit5": diffrax.Tsit5, "dopri5": diffrax.Dopri5}
@@ -76,6 +83,17 @@ class Integrator(eqx.Module):
         return diffrax.PIDController(rtol=self.rtol, atol=self.atol)
 
 
+#: The integrator `walk` uses by default: Tsit5 at rtol = atol = 1e-9, about twice
+#: as fast a step as the default Dopri8 at 1e-11 (GB/T walker, 500-step walk: 288
+#: against 656 ms on a 2-core CPU). Measured against Dopri8 at 1e-13 on five
+#: walkers (GB/T at slopes 0.15 and 0.2, Hsu Chen, compass, simplest), the period-1
+#: gait of its stride map lies within 8e-9 rad (rad/s) of the true one and its speed
+#: within 4e-10 m/s: far below what a walk resolves (its "repeats" tolerance is 1e-7
+#: relative, its release 1e-4), so a walk's attractor sits ~1e-8 from `find_gait`'s. Fixed points and gradients keep `Integrator()`: their
+#: Newton tolerance is 1e-9 and their finite-difference checks need the 1e-10 map.
+WALKING = Integrator(solver=diffrax.Tsit5(), rtol=1e-9, atol=1e-9)
+
+
 class StepRecord(eqx.Module):
     """What happened in one step (one stride of one leg). Times in model units (s)."""
 
@@ -86,6 +104,7 @@ class StepRecord(eqx.Module):
     impact_losses: jax.Array  # (n_phases,) kinetic energy change at each impact, J
     energy_drift: jax.Array  # continuous-phase energy change, J (should be ~0)
     heel_clearance: jax.Array  # swing foot centre height minus r at heel strike, m
+    knee_clearance: jax.Array  # the same at knee lock, m (+inf: no knee lock)
     contact_angle: jax.Array  # largest |stance angle| over the step (foot arc), rad
     min_hip_height: jax.Array  # lowest hip height above the slope over the step, m
     result: RESULTS
@@ -220,6 +239,7 @@ def step(model, x, opts, *, dense=False):
     times, losses, sols = [], [], []
     drift = jnp.asarray(0.0)
     clearance = jnp.asarray(0.0)
+    knee_clearance = jnp.asarray(jnp.inf)
     step_length = jnp.asarray(0.0)
     for phase in range(model.n_phases):
         t_end, q_end, qd_end, res, sol = _solve_phase(
@@ -249,9 +269,9 @@ def step(model, x, opts, *, dense=False):
                 result,
             )
         else:
-            below = pts["swing_center"][1] - model.foot_radius < 0
+            knee_clearance = pts["swing_center"][1] - model.foot_radius
             result = RESULTS.where(
-                (result == RESULTS.successful) & below,
+                (result == RESULTS.successful) & (knee_clearance < 0),
                 RESULTS.foot_below_ground_at_knee_lock,
                 result,
             )
@@ -304,6 +324,7 @@ def step(model, x, opts, *, dense=False):
         impact_losses=jnp.stack(losses),
         energy_drift=drift,
         heel_clearance=clearance,
+        knee_clearance=knee_clearance,
         contact_angle=jnp.where(sane, contact, jnp.nan),
         min_hip_height=jnp.where(sane, hip_low, jnp.nan),
         result=result,

@@ -14,7 +14,7 @@ from ._batch import progress_bar, run_chunked, stack_models
 from ._cache import cached
 from ._config import entry_point
 from ._gait import as_guess, canonical_model, horizontal_speed
-from ._hybrid import Integrator, step
+from ._hybrid import WALKING, Integrator, step
 from ._misc import nan_where
 from ._models._abstract import AbstractWalker
 from ._results import RESULTS, first_failure
@@ -212,7 +212,7 @@ def walk(
     max_period: int = 8,
     tol: float = 1e-7,
     batch_size: int = 16,
-    integrator: Integrator = Integrator(),
+    integrator: Integrator = WALKING,
     progress: bool | None = False,
 ) -> Walk:
     """Release the walker and let it walk `steps` steps; classify where it goes.
@@ -229,7 +229,10 @@ def walk(
     - `steps`: steps to walk; `transient`: steps discarded before classifying
       (default `steps // 2`).
     - `max_period`: longest period looked for; `tol`: relative tolerance on section
-      states for "repeats" (1e-7 ≫ the 1e-10 integration error, ≪ any real motion).
+      states for "repeats" (1e-7 ≫ the ~1e-8 integration error, ≪ any real motion).
+    - `integrator`: default `jaxwalk.WALKING` (Tsit5 at 1e-9: twice as fast as
+      `Integrator()`, its attractors within ~1e-8 of `find_gait`'s); pass
+      `Integrator()` to walk on exactly the stride map `find_gait` solves.
     - `batch_size`: walks per compiled batch; `progress`: a progress bar, by step
       for one walker, by walker for a batch (`None`: only on a terminal).
 

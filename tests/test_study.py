@@ -180,12 +180,16 @@ def test_grid_of_fields_is_built_as_one_walker_by_walker(gbt):
 def test_walk_classifies_period_1_and_period_2(garcia_gait, garcia_branch):
     w = jw.walk(jw.SimplestWalker(0.009), garcia_gait, steps=200)
     assert w.kind() == "period-1"
-    np.testing.assert_allclose(w.mean_speed, garcia_gait.speed, rtol=1e-9)
+    # The walk's default integrator (`jw.WALKING`, Tsit5 at 1e-9) is not the one
+    # `find_gait` solves with: its attractor lies within the 1e-8 it states, its
+    # speed within 4e-10 (3e-9 relative on this walker's ~0.1 units).
+    np.testing.assert_allclose(w.sections[-1], garcia_gait.state, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(w.mean_speed, garcia_gait.speed, rtol=1e-8)
     pd = garcia_branch.special[0]
     m2, g2 = jw.switch_branch(garcia_branch, pd)
     w2 = jw.walk(m2, g2, steps=200)
     assert w2.kind() == "period-2"
-    np.testing.assert_allclose(w2.mean_speed, g2.speed, rtol=1e-9)
+    np.testing.assert_allclose(w2.mean_speed, g2.speed, rtol=1e-8)
 
 
 def test_garcia_bifurcation_landmarks():
