@@ -4,6 +4,8 @@ from . import axes as axes
 from . import plot as plot
 from . import presets as presets
 from ._apps._reproduce import reproduce as reproduce
+from ._atlas import Atlas as Atlas
+from ._atlas import atlas as atlas
 from ._bifurcation import Bifurcation as Bifurcation
 from ._bifurcation import bifurcation as bifurcation
 from ._boundary import BOUNDARY_KINDS as BOUNDARY_KINDS

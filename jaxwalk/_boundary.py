@@ -220,6 +220,8 @@ def bifurcation_curve(
     *,
     start: BranchPoint | None = None,
     search: float | None = None,
+    value_b: float | None = None,
+    max_shift: float | None = None,
     bounds: tuple | None = None,
     guess=None,
     period: int = 1,
@@ -243,6 +245,10 @@ def bifurcation_curve(
       this kind that `continuation` meets going from the model's `a` towards it.
       For a constraint kind, the start is where the branch ends because that check
       fails, located by bisection.
+    - `value_b`: `b`'s value at the start (default the model's field; required for
+      a derived axis). `max_shift`: how far (in `a`'s units) Newton may move the
+      start onto the curve, `b` held (default 1 % of `a`'s scale; a start from a
+      coarse grid needs about a grid cell).
     - `bounds`: `((a_lo, a_hi), (b_lo, b_hi))`; the curve is followed both ways from
       the start until it leaves this box (default: ±50 % of the start).
     - `guess`, `period`, `tol`, `integrator`: as in `find_gait` / `continuation`;
@@ -266,11 +272,12 @@ def bifurcation_curve(
     plans = [model.impact_plan(p) for p in range(model.n_phases)]
     if kind == "knee_clearance" and not any(p is not None and not p[1] for p in plans):
         raise ValueError(f"{type(model).__name__} has no knee lock")
-    b0 = _value_of(model, b_name)
+    b0 = _value_of(model, b_name) if value_b is None else float(value_b)
     if start is None:
         if search is None:
             raise ValueError("give start= (a BranchPoint) or search= (a value of a)")
-        start = _find_start(model, kind, a_name, search, guess, period, tol, integrator)
+        at_b = canonical_model(applies[1](model, b0))
+        start = _find_start(at_b, kind, a_name, search, guess, period, tol, integrator)
     elif start.kind != kind:
         raise ValueError(f"start is a {start.kind} point, not a {kind} point")
     a0 = float(start.value)
@@ -297,7 +304,8 @@ def bifurcation_curve(
     # The start lies on the curve up to the 1-D locator's tolerance: correct it
     # across the curve (orthogonal to b).
     z0, ev0, ok, _ = _newton(evaluate, z0, np.eye(5)[-1], tol)
-    near = abs(z0[-2] * scales[0] - a0) <= _START_GAP * scales[0]
+    shift = _START_GAP * scales[0] if max_shift is None else float(max_shift)
+    near = abs(z0[-2] * scales[0] - a0) <= shift
     if not (ok and near and _accepted(ev0)):
         raise ValueError(
             f"no {kind} boundary at {a_name} = {a0:.6g} ({b_name} = {b0:.6g}): "
@@ -360,8 +368,8 @@ def bifurcation_curve(
 def _value_of(model, name):
     if name not in model.__dataclass_fields__:
         raise ValueError(
-            f"the second parameter must be a model field (its value is read from "
-            f"the model); got {name!r}"
+            f"{name!r} is not a field of {type(model).__name__}, so its value at the "
+            f"start cannot be read from the model: pass value_b= (or start= for a)"
         )
     return float(getattr(model, name))
 

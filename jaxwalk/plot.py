@@ -24,6 +24,8 @@ __all__ = [
     "sensitivity",
     "joint_angles",
     "phase_portrait",
+    "boundary",
+    "atlas",
 ]
 
 
@@ -178,4 +180,66 @@ def phase_portrait(sim, *, ax=None, coordinate=0):
     ax.plot(q, qd, "-", lw=1)
     ax.set_xlabel(f"q{coordinate + 1} (rad)")
     ax.set_ylabel(f"q{coordinate + 1} rate (rad/s)")
+    return ax
+
+
+#: Line styles of boundary kinds: bifurcations solid, constraints dashed.
+_BOUNDARY_STYLE = {
+    "fold": ("C0", "-"),
+    "period_doubling": ("C3", "-"),
+    "neimark_sacker": ("C2", "-"),
+    "knee_clearance": ("C1", "--"),
+    "contact_angle": ("C4", "--"),
+}
+
+
+def boundary(curve, *, ax=None, label=None):
+    """A `jaxwalk.Curve` in its parameter plane (first parameter on x), styled by
+    kind: bifurcations solid, constraint boundaries dashed. Returns the Axes."""
+    ax = _axes(ax)
+    color, style = _BOUNDARY_STYLE[curve.kind]
+    pts = np.asarray(curve.points)
+    ax.plot(
+        pts[:, 0],
+        pts[:, 1],
+        style,
+        color=color,
+        lw=1.8,
+        label=label or curve.kind.replace("_", " "),
+    )
+    ax.set_xlabel(curve.parameters[0])
+    ax.set_ylabel(curve.parameters[1])
+    ax.legend(loc="best", fontsize=8)
+    return ax
+
+
+def atlas(result, *, ax=None, speed_levels=8, mark=True):
+    """A `jaxwalk.Atlas`: the stable period-1 region shaded, the region with a gait
+    lightly, speed contours (m/s, labelled), every traced boundary by kind, and the
+    walker's own point. Returns the Axes."""
+    ax = _axes(ax)
+    va, vb = (np.asarray(v) for v in result.values)
+    aa, bb = np.meshgrid(va, vb, indexing="ij")
+    ax.contourf(aa, bb, result.exists.astype(float), levels=[0.5, 1.5], colors=["0.92"])
+    ax.contourf(
+        aa, bb, result.stable.astype(float), levels=[0.5, 1.5], colors=["#b8dcb0"]
+    )
+    if np.isfinite(result.speed).sum() >= 4:
+        cs = ax.contour(
+            aa, bb, result.speed, levels=speed_levels, colors="0.35", linewidths=0.7
+        )
+        ax.clabel(cs, fmt="%.2f", fontsize=7)
+    seen = set()
+    for c in result.curves:
+        label = None if c.kind in seen else c.kind.replace("_", " ")
+        seen.add(c.kind)
+        boundary(c, ax=ax, label=label)
+    if mark and np.all(np.isfinite(result.base)):
+        ax.plot(*result.base, "k*", ms=11, label="this walker")
+    ax.set_xlim(va.min(), va.max())
+    ax.set_ylim(vb.min(), vb.max())
+    ax.set_xlabel(result.parameters[0])
+    ax.set_ylabel(result.parameters[1])
+    ax.set_title("stable period-1 gaits (green), speed contours (m/s)", fontsize=9)
+    ax.legend(loc="best", fontsize=7)
     return ax

@@ -131,3 +131,65 @@ def test_bad_requests_say_what_is_wrong(walker):
         jw.bifurcation_curve(
             walker, "period_doubling", ("slope", "foot_radius"), start=point
         )
+
+
+def test_atlas_boundaries_separate_the_grid_and_plot(walker):
+    slopes = np.linspace(0.11, 0.21, 6)
+    radii = np.linspace(0.27, 0.35, 3)
+    a = jw.atlas(walker, ("slope", slopes), ("foot_radius", radii), max_points=8)
+    kinds = {c.kind for c in a.curves}
+    assert {"fold", "period_doubling"} <= kinds, a
+    assert a.stable.shape == (6, 3) and 0 < a.stable_fraction() < 1
+    np.testing.assert_array_equal(a.stable, a.exists & (a.spectral_radius < 1))
+    flip = next(c for c in a.curves if c.kind == "period_doubling")
+    order = np.argsort(flip.points[:, 1])
+    for j, r in enumerate(radii):
+        # The grid's own last stable slope and first flip-unstable one (two
+        # independent gait solves) bracket the traced flip curve at this radius.
+        stable = np.flatnonzero(a.stable[:, j])
+        above = stable[-1] + 1
+        assert a.exists[above, j] and a.spectral_radius[above, j] > 1
+        at = np.interp(r, flip.points[order, 1], flip.points[order, 0])
+        assert slopes[stable[-1]] < at < slopes[above], (r, at)
+    fa, fb, fv = a.fastest_stable()
+    assert fv == np.nanmax(np.where(a.stable, a.speed, np.nan))
+    np.testing.assert_allclose(a.base, [SLOPE, float(walker.foot_radius)])
+    ax = jw.plot.atlas(a)
+    assert len(ax.lines) >= len(a.curves) + 1  # each curve, and the walker's star
+    import matplotlib.pyplot as plt
+
+    plt.close(ax.figure)
+
+
+def test_cli_boundary_and_atlas(flip_curve, tmp_path, capsys):
+    from jaxwalk._apps._cli import main
+
+    csv = tmp_path / "flip.csv"
+    argv = ["boundary", "period_doubling", "--parameters", "slope,foot_radius"]
+    argv += ["--search", "0.2", "--set", f"slope={SLOPE}", "--max-points", "1"]
+    assert main([*argv, "--csv", str(csv)]) == 0
+    import pandas as pd
+
+    table = pd.read_csv(csv)
+    # The same curve as the library's, its three middle points.
+    np.testing.assert_allclose(
+        table[["slope", "foot_radius"]].to_numpy(), flip_curve.points[2:5], rtol=1e-10
+    )
+    capsys.readouterr()
+    argv = ["atlas", "--a", "slope=0.13:0.21:3", "--b", "foot_radius=0.29,0.33"]
+    assert main([*argv, "--set", f"slope={SLOPE}", "--max-points", "2", "--json"]) == 0
+    out = __import__("json").loads(capsys.readouterr().out)
+    lib = jw.atlas(
+        eqx.tree_at(lambda m: m.slope, jw.presets.gb_female(), SLOPE),
+        ("slope", np.linspace(0.13, 0.21, 3)),
+        ("foot_radius", [0.29, 0.33]),
+        max_points=2,
+    )
+    assert out["parameters"] == ["slope", "foot_radius"]
+    assert out["stable_fraction"] == lib.stable_fraction() > 0
+    assert [c["kind"] for c in out["curves"]] == [c.kind for c in lib.curves]
+    for got, want in zip(out["curves"], lib.curves, strict=True):
+        np.testing.assert_allclose(
+            [[p["slope"], p["foot_radius"]] for p in got["points"]], want.points
+        )
+    assert main([*argv[:2], "slope", "--b", "foot_radius=0.3:0.2:2"]) == 2

@@ -10,6 +10,7 @@ import sys
 import numpy as np
 import pandas as pd
 
+from .._boundary import BOUNDARY_KINDS
 from .._find import STRATEGIES
 from .._gait import STRATEGY_NAMES
 from .._io import PRESETS, base_model
@@ -393,19 +394,9 @@ def _cmd_bifurcation(args, model):
         guess=_parse_guess(args.guess),
         progress=None,
     )
-    if args.plot:
-        import matplotlib
+    from .. import plot
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        from .. import plot
-
-        ax = plot.bifurcation(b)
-        if os.path.exists(args.plot) and not args.force:
-            raise UserError(f"{args.plot!r} exists; pass --force to overwrite it")
-        ax.figure.savefig(args.plot, dpi=120)
-        plt.close(ax.figure)
+    _save_plot(args, lambda: plot.bifurcation(b))
     data = [
         {
             "value": float(v),
@@ -441,6 +432,156 @@ def _cmd_bifurcation(args, model):
         print(json.dumps(data, indent=2))
     else:
         print(b)
+    return 0
+
+
+def _save_plot(args, draw):
+    """`--plot FILE.png`: `draw()` returns an Axes, saved at 120 dpi (an existing
+    file needs `--force`)."""
+    if not args.plot:
+        return
+    if os.path.exists(args.plot) and not args.force:
+        raise UserError(f"{args.plot!r} exists; pass --force to overwrite it")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ax = draw()
+    ax.figure.savefig(args.plot, dpi=120)
+    plt.close(ax.figure)
+
+
+def _axis_arg(text, flag):
+    """`NAME=START:STOP:N` (or `NAME=V1,V2,...`): `(name, values)`."""
+    name, sep, values = text.partition("=")
+    if not sep or not name:
+        raise UserError(f"{flag} expects NAME=START:STOP:N; got {text!r}")
+    return name.strip(), _parse_values(values, flag)
+
+
+def _curve_rows(c):
+    a, b = c.parameters
+    radius = np.max(np.abs(c.multipliers), axis=1)
+    return [
+        {
+            a: float(p[0]),
+            b: float(p[1]),
+            "speed_m_per_s": float(v),
+            "spectral_radius": float(r),
+            "state": [float(s) for s in x],
+        }
+        for p, v, r, x in zip(c.points, c.speed, radius, c.states, strict=True)
+    ]
+
+
+def _curve_dict(c):
+    return {
+        "kind": c.kind,
+        "family": c.family,
+        "parameters": list(c.parameters),
+        "stopped": list(c.stopped),
+        "points": _curve_rows(c),
+    }
+
+
+def _cmd_atlas(args, model):
+    import jaxwalk as jw
+
+    from .. import plot
+
+    a = _axis_arg(args.a, "--a")
+    b = _axis_arg(args.b, "--b")
+    atlas = jw.atlas(model, a, b, max_points=args.max_points, progress=None)
+    _save_plot(args, lambda: plot.atlas(atlas))
+    fa, fb, fv = atlas.fastest_stable()
+    data = {
+        "parameters": list(atlas.parameters),
+        "stable_fraction": atlas.stable_fraction(),
+        "fastest_stable_grid_point": {a[0]: fa, b[0]: fb, "speed_m_per_s": fv},
+        "curves": [_curve_dict(c) for c in atlas.curves],
+    }
+    _write_out(args, data)
+    if args.csv is not None:
+        grid_a, grid_b = np.meshgrid(*atlas.values, indexing="ij")
+        _write_csv(
+            args,
+            pd.DataFrame(
+                {
+                    a[0]: grid_a.ravel(),
+                    b[0]: grid_b.ravel(),
+                    "gait": atlas.exists.ravel(),
+                    "stable": atlas.stable.ravel(),
+                    "speed [m/s]": atlas.speed.ravel(),
+                    "spectral_radius": atlas.spectral_radius.ravel(),
+                }
+            ),
+        )
+    print(json.dumps(data, indent=2) if args.json else atlas)
+    return 0
+
+
+def _cmd_boundary(args, model):
+    import jaxwalk as jw
+
+    from .. import plot
+
+    names = tuple(n.strip() for n in args.parameters.split(","))
+    if len(names) != 2:
+        raise UserError(
+            "--parameters takes two names A,B (e.g. slope,foot_radius); got "
+            f"{args.parameters!r}"
+        )
+    bounds = None
+    if args.bounds is not None:
+        try:
+            bounds = tuple(
+                tuple(float(v) for v in part.split(":"))
+                for part in args.bounds.split(",")
+            )
+            if len(bounds) != 2 or any(len(x) != 2 for x in bounds):
+                raise ValueError
+        except ValueError:
+            raise UserError(
+                "--bounds takes A_LO:A_HI,B_LO:B_HI (e.g. 0.1:0.3,0.25:0.4); got "
+                f"{args.bounds!r}"
+            ) from None
+    c = jw.bifurcation_curve(
+        model,
+        args.kind,
+        names,
+        search=args.search,
+        bounds=bounds,
+        guess=_parse_guess(args.guess),
+        period=args.period,
+        max_points=args.max_points,
+    )
+    _save_plot(args, lambda: plot.boundary(c))
+    data = _curve_dict(c)
+    _write_out(args, data)
+    if args.csv is not None:
+        rows = data["points"]
+        _write_csv(
+            args,
+            pd.DataFrame(
+                {
+                    names[0]: [r[names[0]] for r in rows],
+                    names[1]: [r[names[1]] for r in rows],
+                    "speed [m/s]": [r["speed_m_per_s"] for r in rows],
+                    "spectral_radius": [r["spectral_radius"] for r in rows],
+                }
+            ),
+        )
+    if args.json:
+        print(json.dumps(data, indent=2))
+    else:
+        print(c)
+        for r in data["points"]:
+            print(
+                f"  {names[0]} {r[names[0]]:.8g}  {names[1]} {r[names[1]]:.8g}  "
+                f"speed {r['speed_m_per_s']:.6f} m/s  |λ|max "
+                f"{r['spectral_radius']:.4f}"
+            )
     return 0
 
 
@@ -600,6 +741,41 @@ def _parser():
     bf.add_argument("--transient", type=int, default=None)
     bf.add_argument("--plot", metavar="FILE.png")
     bf.add_argument("--csv", metavar="FILE", help="write the table as CSV")
+    bd = sub.add_parser(
+        "boundary",
+        epilog="example: jaxwalk boundary period_doubling --parameters slope,foot_radius --search 0.2 --set slope=0.15 --csv flip.csv",
+        parents=[common],
+        help="follow a stability or constraint boundary in two parameters",
+    )
+    bd.add_argument("kind", choices=tuple(BOUNDARY_KINDS))
+    bd.add_argument(
+        "--parameters",
+        required=True,
+        metavar="A,B",
+        help="the plane: model fields or derived axes (b must be a field)",
+    )
+    bd.add_argument(
+        "--search",
+        type=float,
+        required=True,
+        metavar="VALUE",
+        help="continue in A from the walker's value towards VALUE to find the start",
+    )
+    bd.add_argument("--bounds", metavar="A_LO:A_HI,B_LO:B_HI")
+    bd.add_argument("--max-points", type=int, default=40, help="per direction")
+    bd.add_argument("--plot", metavar="FILE.png")
+    bd.add_argument("--csv", metavar="FILE", help="write the curve as CSV")
+    at = sub.add_parser(
+        "atlas",
+        epilog="example: jaxwalk atlas --a slope=0.1:0.24:15 --b foot_radius=0.2:0.45:11 --plot atlas.png",
+        parents=[common],
+        help="where stable gaits exist in a plane of two parameters, and what bounds them",
+    )
+    at.add_argument("--a", required=True, metavar="NAME=START:STOP:N")
+    at.add_argument("--b", required=True, metavar="NAME=START:STOP:N")
+    at.add_argument("--max-points", type=int, default=60, help="per curve direction")
+    at.add_argument("--plot", metavar="FILE.png")
+    at.add_argument("--csv", metavar="FILE", help="write the grid as CSV")
     rp = sub.add_parser(
         "reproduce",
         epilog="example: jaxwalk reproduce --out study --points 5",
@@ -646,6 +822,8 @@ def main(argv=None):
             "sweep": _cmd_sweep,
             "walk": _cmd_walk,
             "bifurcation": _cmd_bifurcation,
+            "boundary": _cmd_boundary,
+            "atlas": _cmd_atlas,
         }[args.command]
         return command(args, model)
     except (UserError, ValueError) as e:

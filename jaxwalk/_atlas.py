@@ -1,0 +1,260 @@
+"""The stability atlas: where in a plane of two parameters a stable period-1 gait
+exists, how fast it walks, and what bounds the region.
+
+A sweep solves the gait on the grid (speed, multipliers, result codes). Between
+neighbouring grid points along the first parameter, a sign change of a test
+function (`test_function` of the multipliers: fold, period doubling,
+Neimark–Sacker), or a verified gait next to one that fails a physical check
+(`CONSTRAINT_CODES`), is a crossing of a boundary; a verified gait next to a point
+with no gait at all may have a fold between them. From the first crossing of each
+kind not yet near a traced curve, `bifurcation_curve` follows that boundary across
+the plane, so the boundaries are exact curves, not the grid's staircase.
+"""
+
+import equinox as eqx
+import numpy as np
+
+from ._boundary import BOUNDARY_KINDS, CONSTRAINT_CODES, bifurcation_curve
+from ._config import entry_point
+from ._continuation import BranchPoint
+from ._gait import canonical_model
+from ._hybrid import Integrator
+from ._results import code
+from ._sweep import Sweep, sweep
+
+__all__ = ["Atlas", "atlas"]
+
+#: A crossing closer than this many grid cells (in each parameter) to a point of a
+#: curve already traced is that curve's, and is not traced again.
+_COVERED = 1.5
+
+
+class Atlas(eqx.Module):
+    """Stable period-1 gaits in a plane of two parameters (`atlas`).
+
+    - `parameters`: the two axis names; `values`: their grid values `((na,), (nb,))`.
+    - `speed` (m/s), `spectral_radius` `(na, nb)`: NaN where no verified gait.
+    - `exists`, `stable` `(na, nb)` bool: a verified gait; one with all |λ| < 1.
+    - `curves`: the boundaries traced (`Curve`s, with their kinds).
+    - `sweep`: the grid's `Sweep` (gaits, result codes).
+    - `base`: the walker's own `(a, b)` (NaN for a derived axis).
+    """
+
+    parameters: tuple = eqx.field(static=True)
+    values: tuple
+    speed: np.ndarray
+    spectral_radius: np.ndarray
+    exists: np.ndarray
+    stable: np.ndarray
+    curves: tuple
+    sweep: Sweep
+    base: np.ndarray
+
+    def stable_fraction(self) -> float:
+        """Fraction of the grid points with a stable period-1 gait."""
+        return float(np.mean(self.stable))
+
+    def fastest_stable(self):
+        """`(a, b, speed m/s)` of the fastest stable grid point (NaNs if none)."""
+        v = np.where(self.stable, self.speed, -np.inf)
+        if not np.isfinite(v).any():
+            return (np.nan, np.nan, np.nan)
+        i, j = np.unravel_index(np.argmax(v), v.shape)
+        return (float(self.values[0][i]), float(self.values[1][j]), float(v[i, j]))
+
+    def __str__(self):
+        a, b = self.parameters
+        lines = [
+            f"Atlas in ({a}, {b}): {self.speed.shape[0]} × {self.speed.shape[1]} "
+            f"grid, gaits at {int(self.exists.sum())} points, stable at "
+            f"{int(self.stable.sum())} ({100 * self.stable_fraction():.1f} %)"
+        ]
+        fa, fb, fv = self.fastest_stable()
+        if np.isfinite(fv):
+            lines.append(
+                f"  fastest stable grid point: {a} {fa:.6g}, {b} {fb:.6g}, {fv:.6f} m/s"
+            )
+        lines += [f"  {c}" for c in self.curves]
+        return "\n".join(lines)
+
+
+def _test_values(mult):
+    """Fold, period-doubling and Neimark–Sacker functions from multipliers `(..., 3)`
+    (the products they equal: `Π(λ-1)`, `Π(λ+1)`, `Π_{i<j}(λ_iλ_j - 1)`)."""
+    fold = np.prod(mult - 1, axis=-1).real
+    pd = np.prod(mult + 1, axis=-1).real
+    pairs = [(0, 1), (0, 2), (1, 2)]
+    ns = np.prod([mult[..., i] * mult[..., j] - 1 for i, j in pairs], axis=0).real
+    return {"fold": fold, "period_doubling": pd, "neimark_sacker": ns}
+
+
+def _crossings(values_a, values_b, states, mult, ok, codes, kinds):
+    """Boundary crossings between neighbours along the first parameter:
+    `[(kind, BranchPoint at the verified side, b value, cell)]`."""
+    tests = _test_values(mult)
+    constraint_codes = {int(code(c)) for c in CONSTRAINT_CODES.values()}
+    out = []
+    for j, b in enumerate(values_b):
+        for i in range(len(values_a) - 1):
+            both = ok[i, j] and ok[i + 1, j]
+            for kind in kinds:
+                one = ok[i, j] != ok[i + 1, j]
+                if kind == "fold" and one:
+                    # A fold ends the gaits: a verified point next to one with no
+                    # gait (no check failing) may have one between them.
+                    src = i if ok[i, j] else i + 1
+                    failed = codes[i + 1 if ok[i, j] else i, j]
+                    if failed in constraint_codes:
+                        continue
+                    value, state = values_a[src], states[src, j]
+                elif BOUNDARY_KINDS[kind] == "bifurcation":
+                    f = tests[kind][:, j]
+                    if not both or np.sign(f[i]) == np.sign(f[i + 1]):
+                        continue
+                    if kind == "neimark_sacker" and not (
+                        np.abs(mult[i, j].imag).max() > 1e-7
+                        or np.abs(mult[i + 1, j].imag).max() > 1e-7
+                    ):
+                        continue
+                    s = f[i] / (f[i] - f[i + 1])  # linear zero in the cell
+                    value = values_a[i] + s * (values_a[i + 1] - values_a[i])
+                    state = states[i, j] + s * (states[i + 1, j] - states[i, j])
+                    src = i
+                else:
+                    limit = int(code(CONSTRAINT_CODES[kind]))
+                    if ok[i, j] and not ok[i + 1, j] and codes[i + 1, j] == limit:
+                        src = i
+                    elif ok[i + 1, j] and not ok[i, j] and codes[i, j] == limit:
+                        src = i + 1
+                    else:
+                        continue
+                    value, state = values_a[src], states[src, j]
+                point = BranchPoint(
+                    kind=kind,
+                    value=np.asarray(value, dtype=float),
+                    state=np.asarray(state, dtype=float),
+                    multipliers=np.asarray(mult[src, j]),
+                    index=int(src),
+                )
+                out.append((kind, point, float(b), (i, j)))
+    return out
+
+
+def _covered(curves, kind, a, b, cell):
+    for c in curves:
+        if c.kind != kind:
+            continue
+        gap = np.abs(c.points - np.asarray([a, b])) / cell
+        if np.any(np.all(gap <= _COVERED, axis=1)):
+            return True
+    return False
+
+
+def _field_value(model, name):
+    if name in model.__dataclass_fields__:
+        return float(getattr(model, name))
+    return np.nan
+
+
+@entry_point
+def atlas(
+    model,
+    a: tuple,
+    b: tuple,
+    *,
+    kinds=tuple(BOUNDARY_KINDS),
+    max_points: int = 60,
+    ds: float = 0.05,
+    ds_max: float = 0.2,
+    tol: float = 1e-10,
+    integrator: Integrator = Integrator(),
+    batch_size: int = 16,
+    progress: bool | None = False,
+) -> Atlas:
+    """The region of stable period-1 gaits in the plane of two parameters.
+
+    `atlas(walker, ("slope", np.linspace(0.1, 0.24, 15)), ("foot_radius",
+    np.linspace(0.2, 0.45, 12)))`: a `sweep` on the grid, then every boundary the
+    grid crosses (`kinds`, default all of `BOUNDARY_KINDS`) followed across the
+    plane by `bifurcation_curve` (module notes).
+
+    **Arguments:** `a`, `b`: `(name, values)` of a model field or derived axis, the
+    values increasing; `max_points`, `ds`, `ds_max`: per curve direction, as in
+    `bifurcation_curve` (the curves stay inside the grid's box); `tol`,
+    `integrator`, `batch_size`, `progress`: as in `sweep`.
+
+    **Returns:** an `Atlas`. A boundary whose start does not converge is left out
+    (the grid still shows the region); a boundary crossed between two grid lines
+    and nowhere else on the grid is not seen.
+    """
+    model = canonical_model(model)
+    (a_name, va), (b_name, vb) = a, b
+    va, vb = (np.asarray(v, dtype=float).ravel() for v in (va, vb))
+    for name, v in ((a_name, va), (b_name, vb)):
+        if v.size < 2 or np.any(np.diff(v) <= 0):
+            raise ValueError(
+                f"{name}: give at least two increasing values, got {v.tolist()}"
+            )
+    unknown = set(kinds) - set(BOUNDARY_KINDS)
+    if unknown:
+        raise ValueError(
+            f"unknown boundary kinds {sorted(unknown)}; choose from "
+            f"{', '.join(BOUNDARY_KINDS)}"
+        )
+    plans = [model.impact_plan(p) for p in range(model.n_phases)]
+    if not any(p is not None and not p[1] for p in plans):
+        kinds = tuple(k for k in kinds if k != "knee_clearance")
+    s = sweep(
+        model,
+        **{a_name: va, b_name: vb},
+        tol=tol,
+        integrator=integrator,
+        batch_size=batch_size,
+        progress=progress,
+    )
+    g = s.gait
+    ok = np.asarray(s.ok)
+    mult = np.asarray(g.multipliers)
+    rho = np.where(ok, np.asarray(g.spectral_radius), np.nan)
+    stable = ok & (np.nan_to_num(rho, nan=np.inf) < 1)
+    states = np.asarray(g.state)
+    codes = code(g.result)
+    cell = np.array([np.ptp(va) / (va.size - 1), np.ptp(vb) / (vb.size - 1)])
+    bounds = ((va[0], va[-1]), (vb[0], vb[-1]))
+    curves = []
+    for kind, point, value_b, _ in _crossings(va, vb, states, mult, ok, codes, kinds):
+        if _covered(curves, kind, float(point.value), value_b, cell):
+            continue
+        try:
+            c = bifurcation_curve(
+                model,
+                kind,
+                (a_name, b_name),
+                start=point,
+                value_b=value_b,
+                max_shift=2 * cell[0],
+                bounds=bounds,
+                ds=ds,
+                ds_max=ds_max,
+                max_points=max_points,
+                tol=tol,
+                integrator=integrator,
+            )
+        except ValueError:
+            continue
+        if not c.complex.all():
+            # Somewhere a real pair with product 1 (a neutral saddle): not a
+            # Neimark–Sacker curve (module notes), and not a stability boundary.
+            continue
+        curves.append(c)
+    return Atlas(
+        parameters=(a_name, b_name),
+        values=(va, vb),
+        speed=np.where(ok, np.asarray(g.speed), np.nan),
+        spectral_radius=rho,
+        exists=ok,
+        stable=stable,
+        curves=tuple(curves),
+        sweep=s,
+        base=np.array([_field_value(model, a_name), _field_value(model, b_name)]),
+    )
