@@ -34,7 +34,13 @@ import numpy as np
 
 from ._axes import as_axis
 from ._config import entry_point
-from ._continuation import BranchPoint, complex_pair, continuation, test_function
+from ._continuation import (
+    BranchPoint,
+    complex_pair,
+    continuation,
+    null_tangent,
+    test_function,
+)
 from ._gait import canonical_model, stride_outputs, verify_gait
 from ._hybrid import Integrator
 from ._results import RESULTS, first_failure, is_successful
@@ -201,12 +207,6 @@ def _newton(evaluate, z_pred, t, tol):
     return z, ev, False, _NEWTON_STEPS
 
 
-def _tangent(jac, previous):
-    _, _, vt = np.linalg.svd(np.asarray(jac))
-    t = vt[-1]
-    return -t if np.dot(t, previous) < 0 else t
-
-
 def _accepted(ev):
     """The point is a verified gait (a constraint curve's sits `_INSIDE` its check)."""
     return bool(is_successful(ev["result"]))
@@ -312,7 +312,7 @@ def bifurcation_curve(
             f"Newton from the start {'converged' if ok else 'did not converge'}"
             f"{'' if near else ' far from it'}; the gait there: {_explain(ev0)}"
         )
-    t0 = _tangent(ev0["jac"], np.eye(5)[-1])
+    t0 = null_tangent(ev0["jac"], np.eye(5)[-1])
 
     def follow(t_first):
         z, t, ev = z0, t_first, ev0
@@ -333,7 +333,7 @@ def bifurcation_curve(
                     f"{_explain(ev_try)}"
                 )
                 break
-            t = _tangent(ev_try["jac"], t)
+            t = null_tangent(ev_try["jac"], t)
             z, ev = z_new, ev_try
             pts.append((z, ev))
             if n <= _EASY:

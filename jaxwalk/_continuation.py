@@ -37,6 +37,7 @@ __all__ = [
     "BranchPoint",
     "complex_pair",
     "continuation",
+    "null_tangent",
     "switch_branch",
     "test_function",
 ]
@@ -198,8 +199,8 @@ def _corrected(model, args, tol, integrator, y_pred, t):
     return np.asarray(y), ok, n
 
 
-def _tangent(jac, previous):
-    """Unit null vector of the `(3, 4)` Jacobian, oriented along `previous`."""
+def null_tangent(jac, previous):
+    """Unit null vector of an `(n, n + 1)` Jacobian, oriented along `previous`."""
     _, _, vt = np.linalg.svd(np.asarray(jac))
     t = vt[-1]
     return -t if np.dot(t, previous) < 0 else t
@@ -278,7 +279,7 @@ def continuation(
     y = np.concatenate([np.asarray(gait.state), [start / scale]])
     direction = np.sign(stop - start)
     ev = _evaluate(model, *args, tol, integrator, jnp.asarray(y))
-    t = _tangent(ev["jac"], np.array([0, 0, 0, direction]))
+    t = null_tangent(ev["jac"], np.array([0, 0, 0, direction]))
     if t[3] * direction < 0:
         t = -t
     pts = [(y, ev)]
@@ -304,7 +305,7 @@ def continuation(
                 f"ds_min = {ds_min:g}); the walker falls or the branch ends here"
             )
             break
-        t_new = _tangent(ev_new["jac"], t)
+        t_new = null_tangent(ev_new["jac"], t)
         for kind, key in _KINDS:
             if np.sign(float(ev[key])) != np.sign(float(ev_new[key])):
                 point = _locate(

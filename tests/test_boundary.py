@@ -43,6 +43,16 @@ def test_period_doubling_curve_matches_one_parameter_continuation(walker, flip_c
     assert np.all(np.abs(lam[:, 1:]) < 1)
     # It is a curve, not a point: both parameters move, monotonically together.
     assert np.ptp(c.points[:, 1]) > 0.01 and np.all(np.diff(c.points[:, 0]) > 0)
+    # The gait at a curve point is the gait find_gait solves there (its speed,
+    # multipliers and state from a second solve).
+    a, b = c.points[0]
+    g = jw.find_gait(
+        eqx.tree_at(lambda m: (m.slope, m.foot_radius), walker, (float(a), float(b))),
+        guess=c.states[0],
+    )
+    np.testing.assert_allclose(g.state, c.states[0], rtol=0, atol=1e-8)
+    np.testing.assert_allclose(g.speed, c.speed[0], rtol=1e-9)
+    np.testing.assert_allclose(g.spectral_radius, 1.0, atol=1e-7)
     # At each end's foot radius, plain continuation in the slope finds its flip at
     # the curve's slope (both located to their correctors' 1e-10).
     for a, b in c.points[[0, -1]]:
