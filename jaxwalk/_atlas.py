@@ -14,9 +14,14 @@ the plane, so the boundaries are exact curves, not the grid's staircase.
 import equinox as eqx
 import numpy as np
 
-from ._boundary import BOUNDARY_KINDS, CONSTRAINT_CODES, bifurcation_curve
+from ._boundary import (
+    BOUNDARY_KINDS,
+    CONSTRAINT_CODES,
+    bifurcation_curve,
+    has_knee_lock,
+)
 from ._config import entry_point
-from ._continuation import BranchPoint
+from ._continuation import BranchPoint, complex_pair
 from ._gait import canonical_model
 from ._hybrid import Integrator
 from ._results import code
@@ -112,8 +117,7 @@ def _crossings(values_a, values_b, states, mult, ok, codes, kinds):
                     if not both or np.sign(f[i]) == np.sign(f[i + 1]):
                         continue
                     if kind == "neimark_sacker" and not (
-                        np.abs(mult[i, j].imag).max() > 1e-7
-                        or np.abs(mult[i + 1, j].imag).max() > 1e-7
+                        complex_pair(mult[i, j]) or complex_pair(mult[i + 1, j])
                     ):
                         continue
                     s = f[i] / (f[i] - f[i + 1])  # linear zero in the cell
@@ -201,8 +205,7 @@ def atlas(
             f"unknown boundary kinds {sorted(unknown)}; choose from "
             f"{', '.join(BOUNDARY_KINDS)}"
         )
-    plans = [model.impact_plan(p) for p in range(model.n_phases)]
-    if not any(p is not None and not p[1] for p in plans):
+    if not has_knee_lock(model):
         kinds = tuple(k for k in kinds if k != "knee_clearance")
     s = sweep(
         model,

@@ -35,6 +35,11 @@ import numpy as np
 from ._axes import as_axis
 from ._config import entry_point
 from ._continuation import (
+    EASY,
+    GROW,
+    NEAR,
+    NEAR_FLOOR,
+    SCALE_FLOOR,
     BranchPoint,
     complex_pair,
     continuation,
@@ -43,10 +48,16 @@ from ._continuation import (
 )
 from ._gait import canonical_model, stride_outputs, verify_gait
 from ._hybrid import Integrator
-from ._results import RESULTS, first_failure, is_successful
+from ._results import RESULTS, is_successful
 from ._stride import stride_power
 
-__all__ = ["BOUNDARY_KINDS", "Curve", "bifurcation_curve"]
+__all__ = [
+    "BOUNDARY_KINDS",
+    "CONSTRAINT_CODES",
+    "Curve",
+    "bifurcation_curve",
+    "has_knee_lock",
+]
 
 #: The boundaries `bifurcation_curve` follows: the three where a multiplier leaves
 #: the unit circle, then the physical checks (`RESULTS` codes) a gait can end at.
@@ -68,14 +79,9 @@ CONSTRAINT_CODES = {
 #: its scale (a constraint start is the last point of a branch, ~1e-6 from the edge;
 #: further means the branch ended at another check).
 _START_GAP = 1e-2
-#: Parameter scale floor, as in `continuation`: the unknown is `p / max(|p0|, this)`.
-_SCALE_FLOOR = 1e-3
-#: A corrected point is accepted within this fraction of the step of its prediction
-#: (plus `_NEAR_FLOOR`); further away the corrector jumped, and the step is halved.
-_NEAR, _NEAR_FLOOR = 0.5, 1e-8
-#: Newton iterations per correction; after one taking at most `_EASY`, the step
-#: grows by `_GROW` (up to `ds_max`).
-_NEWTON_STEPS, _EASY, _GROW = 12, 3, 1.5
+#: Newton iterations per correction. The step control (scale floor, acceptance
+#: near the prediction, growth after an easy correction) is `continuation`'s.
+_NEWTON_STEPS = 12
 
 
 def _boundary_values(dp, records, integrator):
@@ -143,7 +149,6 @@ def _evaluate(model, applies, scales, kind, period, tol, integrator, z):
         speed=out["speed"],
         step_time=out["step_time"],
         result=result,
-        step_result=first_failure(records.result),
     )
 
 
@@ -269,8 +274,7 @@ def bifurcation_curve(
     model = canonical_model(model)
     a_name, b_name = parameters
     applies = tuple(as_axis(model, n, [0.0]).apply for n in parameters)
-    plans = [model.impact_plan(p) for p in range(model.n_phases)]
-    if kind == "knee_clearance" and not any(p is not None and not p[1] for p in plans):
+    if kind == "knee_clearance" and not has_knee_lock(model):
         raise ValueError(f"{type(model).__name__} has no knee lock")
     b0 = _value_of(model, b_name) if value_b is None else float(value_b)
     if start is None:
@@ -281,7 +285,7 @@ def bifurcation_curve(
     elif start.kind != kind:
         raise ValueError(f"start is a {start.kind} point, not a {kind} point")
     a0 = float(start.value)
-    scales = tuple(max(abs(v), _SCALE_FLOOR) for v in (a0, b0))
+    scales = tuple(max(abs(v), SCALE_FLOOR) for v in (a0, b0))
     if bounds is None:
         bounds = tuple(
             tuple(sorted((v * 0.5, v * 1.5))) if v else (-1.0, 1.0) for v in (a0, b0)
@@ -322,7 +326,7 @@ def bifurcation_curve(
             while step >= ds_min:
                 z_pred = z + step * t
                 z_try, ev_try, ok, n = _newton(evaluate, z_pred, t, tol)
-                close = np.linalg.norm(z_try - z_pred) < _NEAR * step + _NEAR_FLOOR
+                close = np.linalg.norm(z_try - z_pred) < NEAR * step + NEAR_FLOOR
                 if ok and close and _accepted(ev_try):
                     z_new = z_try
                     break
@@ -336,8 +340,8 @@ def bifurcation_curve(
             t = null_tangent(ev_try["jac"], t)
             z, ev = z_new, ev_try
             pts.append((z, ev))
-            if n <= _EASY:
-                step = min(step * _GROW, ds_max)
+            if n <= EASY:
+                step = min(step * GROW, ds_max)
             ab = z[-2:] * np.asarray(scales)
             if np.any(ab < box[:, 0]) or np.any(ab > box[:, 1]):
                 why = "left the bounds"
@@ -363,6 +367,12 @@ def bifurcation_curve(
         stopped=(why_back, why_fwd),
         period=int(period),
     )
+
+
+def has_knee_lock(model):
+    """The walker has a phase that ends in an impact without swapping legs."""
+    plans = [model.impact_plan(p) for p in range(model.n_phases)]
+    return any(p is not None and not p[1] for p in plans)
 
 
 def _value_of(model, name):

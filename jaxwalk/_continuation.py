@@ -109,17 +109,17 @@ class Branch(eqx.Module):
 
 # ----------------------------------------------------------------- compiled kernels
 #: Parameter scale floor: the continuation coordinate is `p / max(|start|, this)`.
-_SCALE_FLOOR = 1e-3
+SCALE_FLOOR = 1e-3
 #: A corrected point is accepted within this fraction of the step of its prediction
 #: (further away, the corrector jumped to another branch: the step is halved).
-_NEAR = 0.5
+NEAR = 0.5
 #: ... plus this absolute slack (scaled units), so that at `ds_min` a corrector
 #: that moves by its own tolerance is not mistaken for a jump.
-_NEAR_FLOOR = 1e-8
+NEAR_FLOOR = 1e-8
 #: After a correction that took at most this many Newton steps, the next step grows
-#: by `_GROW` (up to `ds_max`).
-_EASY = 3
-_GROW = 1.5
+#: by `GROW` (up to `ds_max`).
+EASY = 3
+GROW = 1.5
 
 
 def test_function(kind, dp):
@@ -267,7 +267,7 @@ def continuation(
     start, stop = float(start), float(stop)
     if start == stop:
         raise ValueError("start and stop must differ")
-    scale = max(abs(start), _SCALE_FLOOR)
+    scale = max(abs(start), SCALE_FLOOR)
     m0 = canonical_model(apply(model, start))
     gait = find_gait(
         m0, guess, period=period, tol=tol, integrator=integrator, strategy=strategy
@@ -294,7 +294,7 @@ def continuation(
                 ev_new = _evaluate(model, *args, tol, integrator, jnp.asarray(y_try))
                 # Accept a verified gait that stayed near the prediction.
                 gap = np.linalg.norm(y_try - (y + ds * t))
-                close = gap < _NEAR * ds + _NEAR_FLOOR
+                close = gap < NEAR * ds + NEAR_FLOOR
                 if _ok(ev_new["result"]) and close:
                     y_new = y_try
                     break
@@ -327,8 +327,8 @@ def continuation(
         arc.append(arc[-1] + float(np.linalg.norm(y_new - y)))
         y, t, ev = y_new, t_new, ev_new
         pts.append((y, ev))
-        if int(n_iter) <= _EASY:
-            ds = min(ds * _GROW, ds_max)
+        if int(n_iter) <= EASY:
+            ds = min(ds * GROW, ds_max)
         if (y[3] * scale - stop) * direction >= 0:
             stopped = f"passed stop = {stop:g}"
             break

@@ -560,15 +560,14 @@ def _cmd_boundary(args, model):
     data = _curve_dict(c)
     _write_out(args, data)
     if args.csv is not None:
-        rows = data["points"]
         _write_csv(
             args,
             pd.DataFrame(
                 {
-                    names[0]: [r[names[0]] for r in rows],
-                    names[1]: [r[names[1]] for r in rows],
-                    "speed [m/s]": [r["speed_m_per_s"] for r in rows],
-                    "spectral_radius": [r["spectral_radius"] for r in rows],
+                    names[0]: c.points[:, 0],
+                    names[1]: c.points[:, 1],
+                    "speed [m/s]": c.speed,
+                    "spectral_radius": np.max(np.abs(c.multipliers), axis=1),
                 }
             ),
         )
