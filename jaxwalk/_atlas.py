@@ -6,14 +6,17 @@ neighbouring grid points along the first parameter, a sign change of a test
 function (`test_function` of the multipliers: fold, period doubling,
 Neimark–Sacker), or a verified gait next to one that fails a physical check
 (`CONSTRAINT_CODES`), is a crossing of a boundary; a verified gait next to a point
-with no gait at all may have a fold between them. From the first crossing of each
-kind not yet near a traced curve, `bifurcation_curve` follows that boundary across
-the plane, so the boundaries are exact curves, not the grid's staircase.
+with no gait at all may have a fold between them, or, when there is none, the end
+of its family at a physical check (found by continuing the family across the
+cell). From the first crossing of each kind not yet near a traced curve,
+`bifurcation_curve` follows that boundary across the plane, so the boundaries are
+exact curves, not the grid's staircase.
 """
 
 import equinox as eqx
 import numpy as np
 
+from ._axes import as_axis, measure
 from ._boundary import (
     BOUNDARY_KINDS,
     CONSTRAINT_CODES,
@@ -42,7 +45,7 @@ class Atlas(eqx.Module):
     - `exists`, `stable` `(na, nb)` bool: a verified gait; one with all |λ| < 1.
     - `curves`: the boundaries traced (`Curve`s, with their kinds).
     - `sweep`: the grid's `Sweep` (gaits, result codes).
-    - `base`: the walker's own `(a, b)` (NaN for a derived axis).
+    - `base`: the walker's own `(a, b)` (`measure`; NaN where it has none).
     """
 
     parameters: tuple = eqx.field(static=True)
@@ -155,9 +158,18 @@ def _covered(curves, kind, a, b, cell):
 
 
 def _field_value(model, name):
-    if name in model.__dataclass_fields__:
-        return float(getattr(model, name))
-    return np.nan
+    try:
+        return measure(model, name)
+    except ValueError:
+        return np.nan
+
+
+def _trace(model, kind, names, **options):
+    """`bifurcation_curve`, or `None` where its start does not converge."""
+    try:
+        return bifurcation_curve(model, kind, names, **options)
+    except (ValueError, RuntimeError):
+        return None
 
 
 @entry_point
@@ -223,31 +235,54 @@ def atlas(
     states = np.asarray(g.state)
     codes = code(g.result)
     cell = np.array([np.ptp(va) / (va.size - 1), np.ptp(vb) / (vb.size - 1)])
-    bounds = ((va[0], va[-1]), (vb[0], vb[-1]))
+    options = dict(
+        bounds=((va[0], va[-1]), (vb[0], vb[-1])),
+        ds=ds,
+        ds_max=ds_max,
+        max_points=max_points,
+        tol=tol,
+        integrator=integrator,
+    )
+    constraints = [k for k in kinds if BOUNDARY_KINDS[k] == "constraint"]
+    apply_a = as_axis(model, a_name, [0.0]).apply
     curves = []
-    for kind, point, value_b, _ in _crossings(va, vb, states, mult, ok, codes, kinds):
-        if _covered(curves, kind, float(point.value), value_b, cell):
+    for kind, point, value_b, (i, _) in _crossings(
+        va, vb, states, mult, ok, codes, kinds
+    ):
+        a0 = float(point.value)
+        if _covered(curves, kind, a0, value_b, cell):
             continue
-        try:
-            c = bifurcation_curve(
-                model,
-                kind,
-                (a_name, b_name),
-                start=point,
-                value_b=value_b,
-                max_shift=2 * cell[0],
-                bounds=bounds,
-                ds=ds,
-                ds_max=ds_max,
-                max_points=max_points,
-                tol=tol,
-                integrator=integrator,
-            )
-        except ValueError:
-            continue
-        if not c.complex.all():
-            # Somewhere a real pair with product 1 (a neutral saddle): not a
-            # Neimark–Sacker curve (module notes), and not a stability boundary.
+        c = _trace(
+            model,
+            kind,
+            (a_name, b_name),
+            start=point,
+            value_b=value_b,
+            max_shift=2 * cell[0],
+            **options,
+        )
+        if c is None and kind == "fold":
+            # No fold in the cell: the family may end at a physical check, which
+            # the sweep saw as Newton not converging (its warm start was past the
+            # end). Continue the family from the verified side across the cell.
+            far = va[i + 1] if point.index == i else va[i]
+            for k in constraints:
+                if _covered(curves, k, a0, value_b, cell):
+                    break
+                c = _trace(
+                    canonical_model(apply_a(model, a0)),
+                    k,
+                    (a_name, b_name),
+                    search=float(far),
+                    value_b=value_b,
+                    guess=point.state,
+                    **options,
+                )
+                if c is not None:
+                    break
+        if c is None or not c.complex.all():
+            # (Somewhere a real pair with product 1, a neutral saddle: not a
+            # Neimark–Sacker curve, module notes, nor a stability boundary.)
             continue
         curves.append(c)
     return Atlas(

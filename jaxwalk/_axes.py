@@ -26,6 +26,7 @@ __all__ = [
     "leg_length",
     "foot_radius_fraction",
     "as_axis",
+    "measure",
 ]
 
 
@@ -188,10 +189,14 @@ def leg_length(values, *, scale_foot: bool = False) -> Axis:
 
     Every segment length scales by the same factor, CoM fractions are kept, inertias
     scale with length² at fixed mass. The foot radius stays in metres unless
-    `scale_foot=True` (then `r / L` is kept).
+    `scale_foot=True` (then `r / L` is kept; the axis is named
+    `leg_length_scaled_foot`).
     """
-    apply = _leg_length_scaled_foot if scale_foot else _leg_length
-    return Axis(name="leg_length", values=_values(values), apply=apply, unit="m")
+    if scale_foot:
+        apply, name = _leg_length_scaled_foot, "leg_length_scaled_foot"
+    else:
+        apply, name = _leg_length, "leg_length"
+    return Axis(name=name, values=_values(values), apply=apply, unit="m")
 
 
 def foot_radius_fraction(values) -> Axis:
@@ -209,6 +214,7 @@ DERIVED = {
     "shank_length_fixed_leg": lambda v: shank_length(v, keep="leg"),
     "shank_ratio": shank_ratio,
     "leg_length": leg_length,
+    "leg_length_scaled_foot": lambda v: leg_length(v, scale_foot=True),
     "foot_radius_fraction": foot_radius_fraction,
 }
 
@@ -216,7 +222,7 @@ DERIVED = {
 def as_axis(model, name, values) -> Axis:
     """An `Axis` from a keyword of `sweep`: a model field (which wins) or the name of
     a derived axis (`shank_length_fixed_leg`, `shank_ratio`, `leg_length`,
-    `foot_radius_fraction`)."""
+    `leg_length_scaled_foot`, `foot_radius_fraction`)."""
     if isinstance(values, Axis):
         return values
     if name in model.__dataclass_fields__:
@@ -228,3 +234,23 @@ def as_axis(model, name, values) -> Axis:
         f"{', '.join(model.__dataclass_fields__)}; derived axes are "
         f"{', '.join(DERIVED)}."
     )
+
+
+def measure(model, name) -> float:
+    """The value on `model` of a model field or a derived axis `name` (its units),
+    e.g. `measure(gb_female(), "leg_length")`: the start of a continuation or a
+    design in that axis."""
+    if name in model.__dataclass_fields__:
+        return float(getattr(model, name))
+    if name in ("leg_length", "leg_length_scaled_foot"):
+        return float(model.length())
+    if name == "foot_radius_fraction":
+        return float(model.foot_radius / model.length())
+    if name in ("shank_ratio", "shank_length_fixed_leg"):
+        _need(model, name)
+        shank = float(model.shank_length)
+        if name == "shank_length_fixed_leg":
+            return shank
+        return shank / float(model.thigh_length + model.shank_length)
+    as_axis(model, name, [0.0])  # raises: the name is neither
+    raise ValueError(f"no value of {name!r} on {type(model).__name__}")

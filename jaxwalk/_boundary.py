@@ -32,7 +32,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._axes import as_axis
+from ._axes import as_axis, measure
 from ._config import entry_point
 from ._continuation import (
     EASY,
@@ -250,8 +250,8 @@ def bifurcation_curve(
       this kind that `continuation` meets going from the model's `a` towards it.
       For a constraint kind, the start is where the branch ends because that check
       fails, located by bisection.
-    - `value_b`: `b`'s value at the start (default the model's field; required for
-      a derived axis). `max_shift`: how far (in `a`'s units) Newton may move the
+    - `value_b`: `b`'s value at the start (default the model's own,
+      `axes.measure`). `max_shift`: how far (in `a`'s units) Newton may move the
       start onto the curve, `b` held (default 1 % of `a`'s scale; a start from a
       coarse grid needs about a grid cell).
     - `bounds`: `((a_lo, a_hi), (b_lo, b_hi))`; the curve is followed both ways from
@@ -276,7 +276,7 @@ def bifurcation_curve(
     applies = tuple(as_axis(model, n, [0.0]).apply for n in parameters)
     if kind == "knee_clearance" and not has_knee_lock(model):
         raise ValueError(f"{type(model).__name__} has no knee lock")
-    b0 = _value_of(model, b_name) if value_b is None else float(value_b)
+    b0 = measure(model, b_name) if value_b is None else float(value_b)
     if start is None:
         if search is None:
             raise ValueError("give start= (a BranchPoint) or search= (a value of a)")
@@ -375,15 +375,6 @@ def has_knee_lock(model):
     return any(p is not None and not p[1] for p in plans)
 
 
-def _value_of(model, name):
-    if name not in model.__dataclass_fields__:
-        raise ValueError(
-            f"{name!r} is not a field of {type(model).__name__}, so its value at the "
-            f"start cannot be read from the model: pass value_b= (or start= for a)"
-        )
-    return float(getattr(model, name))
-
-
 def _is_complex(kind, mult):
     if kind != "neimark_sacker":
         return True
@@ -398,11 +389,9 @@ def _explain(ev):
 
 def _find_start(model, kind, a_name, search, guess, period, tol, integrator):
     """The first `kind` point of the branch from the model's `a` towards `search`."""
-    a_start = _value_of(model, a_name) if a_name in model.__dataclass_fields__ else None
     branch = continuation(
         model,
         a_name,
-        start=a_start,
         stop=search,
         guess=guess,
         period=period,

@@ -18,7 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
-from ._axes import DERIVED, SetField
+from ._axes import DERIVED, SetField, measure
 from ._config import entry_point
 from ._find import find_gait
 from ._gait import (
@@ -242,7 +242,7 @@ def continuation(
 
     - `parameter`: a model field (e.g. `"slope"`) or a derived axis name
       (`"leg_length"`, `"shank_ratio"`, ...); `start`: its first value (default the
-      model's field value; required for a derived axis).
+      model's own, `axes.measure`).
     - `stop`: continue until the parameter passes this value (the branch may first
       turn back at a fold; continuation goes on along it).
     - `guess`, `period`, `tol`, `integrator`, `strategy`: as in `find_gait`, which
@@ -261,9 +261,7 @@ def continuation(
     model = canonical_model(model)
     apply, name = _resolve(model, parameter)
     if start is None:
-        if name not in model.__dataclass_fields__:
-            raise ValueError(f"continuation in derived axis {name!r} needs start=")
-        start = float(getattr(model, name))
+        start = measure(model, name)
     start, stop = float(start), float(stop)
     if start == stop:
         raise ValueError("start and stop must differ")

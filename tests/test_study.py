@@ -241,8 +241,17 @@ def test_period_2_branch_doubles_again(garcia_branch):
 def test_continuation_bad_input(garcia_gait):
     with pytest.raises(ValueError, match="no field 'slop'"):
         jw.continuation(jw.SimplestWalker(0.009), "slop", stop=0.01)
-    with pytest.raises(ValueError, match="needs start"):
-        jw.continuation(jw.presets.gb_female(), "leg_length", stop=0.8)
+    # A derived axis starts at the walker's own value (`axes.measure`), and one the
+    # walker does not have is refused before anything runs.
+    gbt = jw.presets.gb_female()
+    assert jw.axes.measure(gbt, "leg_length") == float(
+        gbt.thigh_length + gbt.shank_length
+    )
+    assert jw.axes.measure(gbt, "foot_radius_fraction") == pytest.approx(0.4)
+    with pytest.raises(ValueError, match="thigh and a shank"):
+        jw.continuation(jw.SimplestWalker(0.009), "shank_ratio", stop=0.5)
+    with pytest.raises(ValueError, match="no field 'knee'"):
+        jw.axes.measure(gbt, "knee")
 
 
 def test_gbt_fold_matches_brute_force(gbt):

@@ -1,6 +1,7 @@
 """Draw docs/images/gbt_atlas.png: the GB/T walker's stability atlas in (slope, foot
-radius) (left) and in (slope, leg length) with the foot radius held in metres
-(right). Run: `python docs/images/make_atlas.py` (~10 min on 2 cores)."""
+radius) (left), and in (slope, leg length) with the foot radius held in metres
+(middle) or scaled with the leg (right). Run: `python docs/images/make_atlas.py`
+(~12 min on 2 cores)."""
 
 import json
 from pathlib import Path
@@ -23,16 +24,17 @@ slopes = np.linspace(0.10, 0.24, 15)
 planes = {
     "foot radius": ("foot_radius", np.linspace(0.20, 0.46, 14)),
     "leg length": ("leg_length", np.linspace(0.70, 1.00, 13)),
+    "leg length, foot scaled": (
+        "leg_length_scaled_foot",
+        np.linspace(0.70, 1.00, 7),
+    ),
 }
-fig, axs = plt.subplots(1, 2, figsize=(11, 4.4))
+fig, axs = plt.subplots(1, 3, figsize=(16, 4.4))
 summary = {}
 for ax, (reading, b) in zip(axs, planes.items(), strict=True):
     a = jw.atlas(walker, ("slope", slopes), b, max_points=60, progress=True)
     print(a, flush=True)
     jw.plot.atlas(a, ax=ax)
-    if reading == "leg length":
-        leg = float(walker.length())
-        ax.plot(float(walker.slope), leg, "k*", ms=11)
     ax.set_title(f"GB/T walker: slope and {reading}", fontsize=9)
     fa, fb, fv = a.fastest_stable()
     summary[reading] = dict(
