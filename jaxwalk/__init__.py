@@ -15,6 +15,8 @@ from ._continuation import Branch as Branch
 from ._continuation import BranchPoint as BranchPoint
 from ._continuation import continuation as continuation
 from ._continuation import switch_branch as switch_branch
+from ._design import Design as Design
+from ._design import fastest_stable as fastest_stable
 from ._distributed import sweep_across_processes as sweep_across_processes
 from ._find import STRATEGIES as STRATEGIES
 from ._find import find_gait as find_gait

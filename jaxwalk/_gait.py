@@ -27,8 +27,10 @@ __all__ = [
     "as_guess",
     "canonical_model",
     "finite_residual",
+    "flatten_fields",
     "gait_at",
     "gait_point",
+    "multiplier_derivatives",
     "newton",
     "prepare",
     "raise_if_failed",
@@ -583,7 +585,9 @@ def find_fixed_point(
     return x, jac, aux, result, used, strides
 
 
-def _split(model):
+def flatten_fields(model):
+    """`(flat, rebuild)`: the model's float fields as one vector (the order every
+    `(..., n_fields)` derivative here uses) and its inverse."""
     params, static = eqx.partition(model, eqx.is_inexact_array)
     flat, unravel = jax.flatten_util.ravel_pytree(params)
     return flat, lambda p: eqx.combine(unravel(p), static)
@@ -674,7 +678,7 @@ def _gait_point_jvp(
         x, _, _, result, strategy, strides = find_fixed_point(
             model, x0, period, tol, max_steps, integrator, root_finder, plan
         )
-    flat, rebuild = _split(model)
+    flat, rebuild = flatten_fields(model)
     n = x.shape[0]
 
     def joint(z):
@@ -712,7 +716,7 @@ def spectral_radius(model, x, jac, *, period, integrator):
 def _spectral_radius_jvp(primals, tangents, *, period, integrator):
     model, x, jac = primals
     t_model, t_x, _ = tangents
-    flat, rebuild = _split(model)
+    flat, rebuild = flatten_fields(model)
     n = x.shape[0]
 
     def radius(z):
@@ -724,6 +728,35 @@ def _spectral_radius_jvp(primals, tangents, *, period, integrator):
     dx = jnp.zeros_like(x) if t_x is None else t_x
     dp = jnp.zeros_like(flat) if t_model is None else _flat_tangent(model, t_model)
     return _radius_of(jac), grad[:n] @ dx + grad[n:] @ dp
+
+
+@cached("multipliers")
+@eqx.filter_jit
+def multiplier_derivatives(model, x, period, integrator):
+    """`(DP, dDP)` at a gait state `x`: the Jacobian `∂P^k/∂x` `(3, 3)` of the stride
+    map, and its total derivative along the fixed point with respect to each float
+    field, `(3, 3, n_fields)` in `flatten_fields` order,
+
+        dDP/dp = ∂DP/∂x · dx*/dp + ∂DP/∂p,   dx*/dp = (I - ∂P/∂x)⁻¹ ∂P/∂p,
+
+    from one forward pass over `(x, fields)` of the Jacobian (second derivatives of
+    the stride map, exact). Any smooth function of the multipliers (an eigenvalue,
+    the characteristic polynomial's coefficients) differentiates from these."""
+    flat, rebuild = flatten_fields(model)
+    n = x.shape[0]
+
+    def stride(y, fields):
+        return stride_power(rebuild(fields), y, period, integrator)[0]
+
+    def both(z):
+        y, fields = z[:n], z[n:]
+        return jax.jacfwd(lambda y_: stride(y_, fields))(y), stride(y, fields)
+
+    (djac, dstride), (jac, _) = jax.jacfwd(
+        lambda z: ((out := both(z)), out), has_aux=True
+    )(jnp.concatenate([x, flat]))
+    dx = jnp.linalg.solve(jnp.eye(n) - jac, dstride[:, n:])
+    return jac, djac[:, :, n:] + jnp.einsum("ijk,kl->ijl", djac[:, :, :n], dx)
 
 
 def gait_at(

@@ -19,7 +19,14 @@ from ._misc import nan_where
 from ._models._abstract import AbstractWalker
 from ._results import RESULTS, first_failure
 
-__all__ = ["RELEASE", "Walk", "release_state", "walk"]
+__all__ = [
+    "LYAPUNOV_BATCHES",
+    "RELEASE",
+    "Walk",
+    "lyapunov_exponent",
+    "release_state",
+    "walk",
+]
 
 #: Relative displacement of a gait state that a walk is released from. Far above
 #: the fixed point's accuracy (~1e-10), so a walk from it shows whether the gait
@@ -55,6 +62,19 @@ class Walk(eqx.Module):
       walker fell).
     - `result`: the first step's failure code, or successful.
 
+    With `walk(..., lyapunov=True)` (else `None`):
+
+    - `stretch` `(N,)`: each step's log stretch `ln |J_n v_n|` of a unit tangent
+      vector carried along the walk (`J_n` the step map's autodiff Jacobian at step
+      `n`, `v_{n+1} = J_n v_n / |J_n v_n|`).
+    - `lyapunov`: the largest Lyapunov exponent, the mean stretch over the kept
+      steps, per step (nats; divide by the mean step time for per second). On a
+      stable period-1 gait it is `ln ρ` (ρ the spectral radius); positive on a
+      chaotic attractor.
+    - `lyapunov_band`: half-width of its 95 % confidence interval, from the means
+      of 10 consecutive batches of the kept steps (Student's t; the stretches are
+      correlated over a few steps, the batch means much less).
+
     Batched walks have a leading batch dimension on every field; `kind()` describes
     each in words.
     """
@@ -71,14 +91,28 @@ class Walk(eqx.Module):
     result: RESULTS
     transient: int = eqx.field(static=True)
     tol: float = eqx.field(static=True)
+    stretch: Float[Array, "*batch N"] | None = None
+    lyapunov: np.ndarray | None = None
+    lyapunov_band: np.ndarray | None = None
 
     def kind(self):
-        """What the walker does, in words (a list for a batched walk)."""
+        """What the walker does, in words (a list for a batched walk). An aperiodic
+        walk with a Lyapunov exponent is chaotic (the exponent's band above 0),
+        converging slowly (below 0) or quasi-periodic (the band holds 0)."""
         period = np.asarray(self.period)
         walked = np.asarray(self.steps_walked)
+        lam = np.full(period.shape, np.nan) if self.lyapunov is None else self.lyapunov
+        band = (
+            np.full(period.shape, np.nan)
+            if self.lyapunov is None
+            else (self.lyapunov_band)
+        )
         if period.ndim:
-            return [_kind(int(p), int(w)) for p, w in zip(period, walked, strict=True)]
-        return _kind(int(period), int(walked))
+            return [
+                _kind(int(p), int(w), float(x), float(b))
+                for p, w, x, b in zip(period, walked, lam, band, strict=True)
+            ]
+        return _kind(int(period), int(walked), float(lam), float(band))
 
     def __str__(self):
         try:
@@ -94,19 +128,53 @@ class Walk(eqx.Module):
                 lines.append(
                     f"  step time on attractor   {st.min():.6f} - {st.max():.6f} s"
                 )
+                if self.lyapunov is not None:
+                    lam, band = float(self.lyapunov), float(self.lyapunov_band)
+                    lines.append(
+                        f"  Lyapunov exponent        {lam:+.4f} ± {band:.4f} per step "
+                        f"({lam / st.mean():+.4f} per s)"
+                    )
             return "\n".join(lines)
         except Exception:
             return eqx.Module.__repr__(self)
 
 
-def _kind(period, walked):
+def _kind(period, walked, lam=np.nan, band=np.nan):
     if period < 0 and walked == 0:
         return "no step completed (see result)"
     if period < 0:
         return f"fell after {walked} steps"
     if period == 0:
-        return "aperiodic (no period up to the limit)"
+        if not np.isfinite(lam):
+            return "aperiodic (no period up to the limit)"
+        exponent = f"largest Lyapunov exponent {lam:+.4f} ± {band:.4f} per step"
+        if lam - band > 0:
+            return f"chaotic ({exponent})"
+        if lam + band < 0:
+            return f"converging slowly, aperiodic so far ({exponent})"
+        return f"quasi-periodic ({exponent})"
     return f"period-{period}"
+
+
+#: Batches of the kept steps for the Lyapunov exponent's confidence band.
+LYAPUNOV_BATCHES = 10
+
+
+def lyapunov_exponent(stretch, transient):
+    """`(exponent, 95 % half-width)` per step from the per-step log stretches `(...,
+    N)`: their mean over the kept steps, and Student's t times the standard error
+    of `LYAPUNOV_BATCHES` batch means. NaN where a stretch is NaN (a fall)."""
+    from scipy import stats
+
+    kept = np.asarray(stretch)[..., transient:]
+    n = kept.shape[-1] // LYAPUNOV_BATCHES * LYAPUNOV_BATCHES
+    means = (
+        kept[..., kept.shape[-1] - n :]
+        .reshape(*kept.shape[:-1], LYAPUNOV_BATCHES, -1)
+        .mean(axis=-1)
+    )
+    se = means.std(axis=-1, ddof=1) / np.sqrt(LYAPUNOV_BATCHES)
+    return kept.mean(axis=-1), stats.t.ppf(0.975, LYAPUNOV_BATCHES - 1) * se
 
 
 # Progress bars of the walks running now, by id. A walk with a visible bar passes
@@ -122,21 +190,35 @@ def _tick(meter):
         bar.update(1)
 
 
-def _walk_one(model, x0, steps, transient, max_period, tol, integrator, meter=None):
+def _walk_one(
+    model, x0, steps, transient, max_period, tol, integrator, meter=None, tangent=False
+):
     def body(carry, _):
-        x, alive = carry
+        x, v, alive = carry
         if meter is not None:
             jax.debug.callback(_tick, meter)
-        record, _ = step(model, x, integrator)
+        if tangent:
+            # The step map's Jacobian applied to the tangent vector (forward mode
+            # through the events), renormalised each step: its log stretch.
+            (record, _), (moved, _) = jax.jvp(
+                lambda y: step(model, y, integrator), (x,), (v,)
+            )
+            norm = jnp.linalg.norm(moved.section)
+            stretch = jnp.log(norm)
+            v_next = moved.section / norm
+        else:
+            record, _ = step(model, x, integrator)
+            stretch, v_next = jnp.asarray(jnp.nan), v
         ok = alive & (record.result == RESULTS.successful)
-        out = (record, ok)
-        return (jnp.where(ok, record.section, x), ok), out
+        out = (record, ok, stretch)
+        return (jnp.where(ok, record.section, x), jnp.where(ok, v_next, v), ok), out
 
-    _, (records, alive) = jax.lax.scan(
-        body, (x0, jnp.asarray(True)), None, length=steps
+    v0 = jnp.ones_like(x0) / jnp.sqrt(x0.shape[0])
+    _, (records, alive, stretch) = jax.lax.scan(
+        body, (x0, v0, jnp.asarray(True)), None, length=steps
     )
-    sections, step_time, step_length = nan_where(
-        alive, (records.section, records.step_time, records.step_length)
+    sections, step_time, step_length, stretch = nan_where(
+        alive, (records.section, records.step_time, records.step_length, stretch)
     )
     speed = horizontal_speed(model, step_length, step_time)
     walked = jnp.sum(alive)
@@ -151,7 +233,9 @@ def _walk_one(model, x0, steps, transient, max_period, tol, integrator, meter=No
     kt, kl = step_time[transient:], step_length[transient:]
     mean_speed = nan_where(~fell, horizontal_speed(model, jnp.sum(kl), jnp.sum(kt)))
     result = first_failure(records.result, alive)
+    extra = dict(stretch=stretch) if tangent else {}
     return dict(
+        **extra,
         sections=sections,
         step_time=step_time,
         step_length=step_length,
@@ -166,8 +250,12 @@ def _walk_one(model, x0, steps, transient, max_period, tol, integrator, meter=No
 
 
 @eqx.filter_jit
-def _walk_single(model, x0, steps, transient, max_period, tol, integrator, meter):
-    return _walk_one(model, x0, steps, transient, max_period, tol, integrator, meter)
+def _walk_single(
+    model, x0, steps, transient, max_period, tol, integrator, meter, tangent=False
+):
+    return _walk_one(
+        model, x0, steps, transient, max_period, tol, integrator, meter, tangent
+    )
 
 
 # Without the progress callback (a host callback cannot be stored), from the cache.
@@ -176,9 +264,11 @@ _walk_quiet = cached("walk")(_walk_single)
 
 @cached("walk-batch")
 @eqx.filter_jit
-def _walk_batch(models, x0s, steps, transient, max_period, tol, integrator):
+def _walk_batch(models, x0s, steps, transient, max_period, tol, integrator, tangent):
     return jax.vmap(
-        lambda m, x: _walk_one(m, x, steps, transient, max_period, tol, integrator)
+        lambda m, x: _walk_one(
+            m, x, steps, transient, max_period, tol, integrator, tangent=tangent
+        )
     )(models, x0s)
 
 
@@ -213,6 +303,7 @@ def walk(
     tol: float = 1e-7,
     batch_size: int = 16,
     integrator: Integrator = WALKING,
+    lyapunov: bool = False,
     progress: bool | None = False,
 ) -> Walk:
     """Release the walker and let it walk `steps` steps; classify where it goes.
@@ -233,6 +324,10 @@ def walk(
     - `integrator`: default `jaxwalk.WALKING` (Tsit5 at 1e-9: twice as fast as
       `Integrator()`, its attractors within ~1e-8 of `find_gait`'s); pass
       `Integrator()` to walk on exactly the stride map `find_gait` solves.
+    - `lyapunov`: also carry a tangent vector along the walk (forward mode through
+      every step, about twice the cost) for the largest Lyapunov exponent and its
+      confidence band (`Walk.lyapunov`); an aperiodic walk is then told apart as
+      chaotic, quasi-periodic or converging slowly (`Walk.kind`).
     - `batch_size`: walks per compiled batch; `progress`: a progress bar, by step
       for one walker, by walker for a batch (`None`: only on a terminal).
 
@@ -250,6 +345,11 @@ def walk(
         raise ValueError(
             f"keep more than 2 x max_period = {2 * max_period} steps after the "
             f"transient to classify a period; got {steps - transient}."
+        )
+    if lyapunov and steps - transient < 2 * LYAPUNOV_BATCHES:
+        raise ValueError(
+            f"the Lyapunov exponent's band needs at least {2 * LYAPUNOV_BATCHES} "
+            f"steps after the transient; got {steps - transient}."
         )
     stacked, n = _batched_models(model)
     if state is not None and not isinstance(state, AbstractWalker):
@@ -272,15 +372,15 @@ def walk(
             _METERS[meter] = bar
         try:
             if meter is None:
-                out = _walk_quiet(stacked, x0, *args, None)
+                out = _walk_quiet(stacked, x0, *args, None, bool(lyapunov))
             else:
-                out = _walk_single(stacked, x0, *args, np.int32(meter))
+                out = _walk_single(stacked, x0, *args, np.int32(meter), bool(lyapunov))
             jax.block_until_ready(out)
         finally:
             _METERS.pop(meter, None)
             if bar is not None:
                 bar.close()
-        return Walk(**out, transient=int(transient), tol=float(tol))
+        return _walk_result(out, transient, tol)
     if (
         n is not None
         and not isinstance(model, list | tuple)
@@ -291,7 +391,7 @@ def walk(
     bar = progress_bar(progress, n, desc="walk", unit="walker")
     try:
         out = run_chunked(
-            lambda m, x: _walk_batch(m, x, *args),
+            lambda m, x: _walk_batch(m, x, *args, bool(lyapunov)),
             (stacked, x0s),
             n,
             batch_size=batch_size,
@@ -300,6 +400,13 @@ def walk(
     finally:
         if bar is not None:
             bar.close()
+    return _walk_result(out, transient, tol)
+
+
+def _walk_result(out, transient, tol):
+    if "stretch" in out:
+        lam, band = lyapunov_exponent(out["stretch"], transient)
+        out = dict(out, lyapunov=lam, lyapunov_band=band)
     return Walk(**out, transient=int(transient), tol=float(tol))
 
 

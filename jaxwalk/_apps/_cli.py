@@ -10,6 +10,7 @@ import sys
 import numpy as np
 import pandas as pd
 
+from .._axes import DERIVED
 from .._boundary import BOUNDARY_KINDS
 from .._find import STRATEGIES
 from .._gait import STRATEGY_NAMES
@@ -18,6 +19,10 @@ from .._models import MODELS
 from .._sensitivity import OUTPUTS
 
 __all__ = ["main"]
+
+
+#: The derived axes, for the help of the options that take an axis name.
+_DERIVED = ", ".join(DERIVED)
 
 
 class UserError(Exception):
@@ -322,6 +327,7 @@ def _cmd_walk(args, model):
         steps=args.steps,
         transient=transient,
         max_period=max_period,
+        lyapunov=args.lyapunov,
         progress=None,
     )
     if args.animate is not None:
@@ -356,6 +362,9 @@ def _cmd_walk(args, model):
         if int(w.steps_walked)
         else None,
     }
+    if args.lyapunov:
+        data["lyapunov_per_step"] = float(w.lyapunov)
+        data["lyapunov_band_95"] = float(w.lyapunov_band)
     _write_out(args, data)
     if args.csv is not None:
         sections = np.asarray(w.sections)
@@ -584,6 +593,78 @@ def _cmd_boundary(args, model):
     return 0
 
 
+def _bound_arg(text):
+    """`NAME=LO:HI`: `(name, (lo, hi))`."""
+    name, sep, values = text.partition("=")
+    parts = values.split(":")
+    try:
+        if not sep or not name.strip() or len(parts) != 2:
+            raise ValueError
+        return name.strip(), (float(parts[0]), float(parts[1]))
+    except ValueError:
+        raise UserError(
+            f"--bound expects NAME=LOWER:UPPER (e.g. leg_length=0.77:0.87); got "
+            f"{text!r}"
+        ) from None
+
+
+def _design_dict(d):
+    def per(a):
+        return dict(zip(d.parameters, (float(v) for v in a), strict=True))
+
+    return {
+        "speed_m_per_s": float(d.speed),
+        "spectral_radius": float(d.spectral_radius),
+        "max_radius": d.max_radius,
+        "feasible": d.feasible,
+        "converged": d.converged,
+        "values": per(d.values),
+        "lower": per(d.lower),
+        "upper": per(d.upper),
+        "speed_gradient": per(d.speed_gradient),
+        "radius_gradient": per(d.radius_gradient),
+        "active": dict(zip(d.active, (float(m) for m in d.multipliers), strict=True)),
+        "kkt_residual": float(d.kkt_residual),
+        "kkt_ok": d.kkt_ok,
+        "iterations": int(d.iterations),
+        "evaluations": int(d.evaluations),
+        "message": d.message,
+        "gait": _gait_dict(d.gait),
+    }
+
+
+def _cmd_design(args, model):
+    import jaxwalk as jw
+
+    if not args.bound:
+        raise UserError(
+            "give the design's box with --bound NAME=LOWER:UPPER (repeatable), e.g. "
+            "--bound leg_length=0.77:0.87 --bound foot_radius_fraction=0.38:0.42"
+        )
+    bounds = dict(_bound_arg(b) for b in args.bound)
+    start = {}
+    for item in args.start or []:
+        name, sep, value = item.partition("=")
+        try:
+            if not sep:
+                raise ValueError
+            start[name.strip()] = float(value)
+        except ValueError:
+            raise UserError(f"--start expects NAME=VALUE; got {item!r}") from None
+    d = jw.fastest_stable(
+        model,
+        bounds,
+        max_radius=None if args.unconstrained else args.max_radius,
+        start=start,
+        guess=_parse_guess(args.guess),
+        max_iterations=args.max_iterations,
+    )
+    data = _design_dict(d)
+    _write_out(args, {"model": jw.model_to_dict(d.model), **data})
+    print(json.dumps(data, indent=2) if args.json else d)
+    return 0
+
+
 def _cmd_reproduce(args):
     import jaxwalk as jw
 
@@ -709,8 +790,7 @@ def _parser():
         "--axis",
         action="append",
         metavar="NAME=START:STOP:N",
-        help="a model field or derived axis (shank_ratio, leg_length, "
-        "shank_length_fixed_leg, foot_radius_fraction); repeatable",
+        help=f"a model field or derived axis ({_DERIVED}); repeatable",
     )
     sw.add_argument("--gradients", action="store_true", help="exact d speed / d field")
     sw.add_argument("--csv", metavar="FILE", help="write the table as CSV")
@@ -728,6 +808,11 @@ def _parser():
     wk.add_argument("--animate-steps", type=int, default=6, help="steps in the film")
     wk.add_argument("--fps", type=float, default=20.0, help="film frames per second")
     wk.add_argument("--csv", metavar="FILE", help="write the per-step table as CSV")
+    wk.add_argument(
+        "--lyapunov",
+        action="store_true",
+        help="the largest Lyapunov exponent (tells chaos from quasi-periodic motion)",
+    )
     bf = sub.add_parser(
         "bifurcation",
         epilog="example: jaxwalk bifurcation --values 0.17:0.21:9 --plot bif.png --csv bif.csv",
@@ -751,7 +836,7 @@ def _parser():
         "--parameters",
         required=True,
         metavar="A,B",
-        help="the plane: model fields or derived axes (b must be a field)",
+        help="the plane: model fields or derived axes",
     )
     bd.add_argument(
         "--search",
@@ -775,6 +860,31 @@ def _parser():
     at.add_argument("--max-points", type=int, default=60, help="per curve direction")
     at.add_argument("--plot", metavar="FILE.png")
     at.add_argument("--csv", metavar="FILE", help="write the grid as CSV")
+    ds = sub.add_parser(
+        "design",
+        epilog="example: jaxwalk design --bound leg_length=0.77:0.87 --bound shank_ratio=0.42:0.46 --bound slope=0.1:0.25 --max-radius 0.9",
+        parents=[common],
+        help="the fastest walker in a box of body measures whose gait is stable",
+    )
+    ds.add_argument(
+        "--bound",
+        action="append",
+        metavar="NAME=LOWER:UPPER",
+        help=f"a model field or derived axis ({_DERIVED}) and its range; repeatable",
+    )
+    ds.add_argument(
+        "--max-radius",
+        type=float,
+        default=0.9,
+        help="the limit on the spectral radius of the gait (default 0.9)",
+    )
+    ds.add_argument(
+        "--unconstrained", action="store_true", help="no stability limit: fastest only"
+    )
+    ds.add_argument(
+        "--start", action="append", metavar="NAME=VALUE", help="the first design"
+    )
+    ds.add_argument("--max-iterations", type=int, default=60)
     rp = sub.add_parser(
         "reproduce",
         epilog="example: jaxwalk reproduce --out study --points 5",
@@ -823,6 +933,7 @@ def main(argv=None):
             "bifurcation": _cmd_bifurcation,
             "boundary": _cmd_boundary,
             "atlas": _cmd_atlas,
+            "design": _cmd_design,
         }[args.command]
         return command(args, model)
     except (UserError, ValueError) as e:
