@@ -28,6 +28,7 @@ nav:
       - The paper's study: notebooks/03_paper_study.ipynb
       - Stability: notebooks/04_stability.ipynb
       - Design by gradient ascent: notebooks/05_design.ipynb
+      - Stability atlas and the fastest stable walker: notebooks/06_stability_atlas.ipynb
   - API:
       - Gaits and derivatives: api/gaits.md
       - Walkers: api/walkers.md
