@@ -84,21 +84,20 @@ for label, r in (("r = 0.4 L = 0.3127 m", None), ("r = 0.40 m", 0.40)):
 # readings of the paper's foot radius.
 
 # %%
-if QUICK:
-    slopes, radii, points = np.linspace(0.13, 0.21, 5), np.array([0.29, 0.33]), 3
-else:
-    slopes, radii, points = np.linspace(0.10, 0.24, 15), np.linspace(0.20, 0.46, 14), 60
-foot_atlas = jw.atlas(
-    walker, ("slope", slopes), ("foot_radius", radii), max_points=points
-)
-print(foot_atlas)
-fig, ax = plt.subplots(figsize=(6, 4.4))
-jw.plot.atlas(foot_atlas, ax=ax)
-for r, label in ((0.4 * L0, "r = 0.4 L"), (0.40, "r = 0.40 m")):
-    ax.axhline(r, color="k", ls="--", lw=0.7)
-    ax.annotate(label, (slopes[0], r), fontsize=7, va="bottom")
-fig.tight_layout()
-plt.show()
+# (The quick run, in the tests, leaves the atlases to tests/test_boundary.py.)
+if not QUICK:
+    slopes, radii = np.linspace(0.10, 0.24, 15), np.linspace(0.20, 0.46, 14)
+    foot_atlas = jw.atlas(
+        walker, ("slope", slopes), ("foot_radius", radii), max_points=60
+    )
+    print(foot_atlas)
+    fig, ax = plt.subplots(figsize=(6, 4.4))
+    jw.plot.atlas(foot_atlas, ax=ax)
+    for r, label in ((0.4 * L0, "r = 0.4 L"), (0.40, "r = 0.40 m")):
+        ax.axhline(r, color="k", ls="--", lw=0.7)
+        ax.annotate(label, (slopes[0], r), fontsize=7, va="bottom")
+    fig.tight_layout()
+    plt.show()
 
 # %% [markdown]
 # ## 3. The atlas in (slope, leg length), under both readings
@@ -111,36 +110,38 @@ plt.show()
 # of the traced curves (dimensional analysis), asserted below.
 
 # %%
-# (The quick run, in the tests, draws only the right-hand plane.)
-if QUICK:
-    slopes2, points2 = np.linspace(0.11, 0.19, 3), 2
-    legs, legs_scaled = None, [0.75, 0.85]
-else:
-    slopes2, points2 = np.linspace(0.10, 0.24, 15), 40
-    legs, legs_scaled = np.linspace(0.70, 1.00, 13), np.linspace(0.70, 1.00, 7)
-planes = {"foot radius in metres": ("leg_length", legs)} if not QUICK else {}
-planes["foot radius scaled with the leg"] = ("leg_length_scaled_foot", legs_scaled)
-leg_atlases = {
-    title: jw.atlas(walker, ("slope", slopes2), b, max_points=points2)
-    for title, b in planes.items()
-}
-scaled_atlas = leg_atlases["foot radius scaled with the leg"]
-print(*leg_atlases.values(), sep="\n")
-fig, axs = plt.subplots(1, len(planes), figsize=(5.5 * len(planes), 4.2), squeeze=False)
-for ax, (title, a) in zip(axs[0], leg_atlases.items(), strict=True):
-    jw.plot.atlas(a, ax=ax)
-    ax.set_title(f"slope and leg length, {title}", fontsize=9)
-fig.tight_layout()
-plt.show()
-lo, hi, _ = windows["r = 0.4 L = 0.3127 m"]
-for c in scaled_atlas.curves:
-    expected = {"fold": lo, "period_doubling": hi}[c.kind]
-    np.testing.assert_allclose(c.points[:, 0], expected, atol=1e-7)
-    print(
-        f"{c.kind}: slope {c.points[:, 0].min():.7f}-{c.points[:, 0].max():.7f} "
-        f"over leg {c.points[:, 1].min():.3f}-{c.points[:, 1].max():.3f} m "
-        f"(section 1: {expected:.7f})"
+# (The quick run, in the tests, leaves the atlases to tests/test_boundary.py.)
+if not QUICK:
+    slopes2, legs, legs_scaled = (
+        np.linspace(0.10, 0.24, 15),
+        np.linspace(0.70, 1.00, 13),
+        np.linspace(0.70, 1.00, 7),
     )
+    planes = {"foot radius in metres": ("leg_length", legs)}
+    planes["foot radius scaled with the leg"] = ("leg_length_scaled_foot", legs_scaled)
+    leg_atlases = {
+        title: jw.atlas(walker, ("slope", slopes2), b, max_points=40)
+        for title, b in planes.items()
+    }
+    scaled_atlas = leg_atlases["foot radius scaled with the leg"]
+    print(*leg_atlases.values(), sep="\n")
+    fig, axs = plt.subplots(
+        1, len(planes), figsize=(5.5 * len(planes), 4.2), squeeze=False
+    )
+    for ax, (title, a) in zip(axs[0], leg_atlases.items(), strict=True):
+        jw.plot.atlas(a, ax=ax)
+        ax.set_title(f"slope and leg length, {title}", fontsize=9)
+    fig.tight_layout()
+    plt.show()
+    lo, hi, _ = windows["r = 0.4 L = 0.3127 m"]
+    for c in scaled_atlas.curves:
+        expected = {"fold": lo, "period_doubling": hi}[c.kind]
+        np.testing.assert_allclose(c.points[:, 0], expected, atol=1e-7)
+        print(
+            f"{c.kind}: slope {c.points[:, 0].min():.7f}-{c.points[:, 0].max():.7f} "
+            f"over leg {c.points[:, 1].min():.3f}-{c.points[:, 1].max():.3f} m "
+            f"(section 1: {expected:.7f})"
+        )
 
 # %% [markdown]
 # ## 4. The fastest stable walker
