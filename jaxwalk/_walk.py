@@ -194,32 +194,38 @@ def _walk_one(
     model, x0, steps, transient, max_period, tol, integrator, meter=None, tangent=False
 ):
     def body(carry, _):
-        x, v, alive = carry
+        # The carry is `(x, alive)`, with the tangent vector `v` in the middle
+        # when `tangent` (the plain walk's program is left as it was).
+        x, alive = carry[0], carry[-1]
         if meter is not None:
             jax.debug.callback(_tick, meter)
-        if tangent:
-            # The step map's Jacobian applied to the tangent vector (forward mode
-            # through the events), renormalised each step: its log stretch.
-            (record, _), (moved, _) = jax.jvp(
-                lambda y: step(model, y, integrator), (x,), (v,)
-            )
-            norm = jnp.linalg.norm(moved.section)
-            stretch = jnp.log(norm)
-            v_next = moved.section / norm
-        else:
+        if not tangent:
             record, _ = step(model, x, integrator)
-            stretch, v_next = jnp.asarray(jnp.nan), v
+            ok = alive & (record.result == RESULTS.successful)
+            return (jnp.where(ok, record.section, x), ok), (record, ok)
+        # The step map's Jacobian applied to the tangent vector (forward mode
+        # through the events), renormalised each step: its log stretch.
+        v = carry[1]
+        (record, _), (moved, _) = jax.jvp(
+            lambda y: step(model, y, integrator), (x,), (v,)
+        )
+        norm = jnp.linalg.norm(moved.section)
         ok = alive & (record.result == RESULTS.successful)
-        out = (record, ok, stretch)
-        return (jnp.where(ok, record.section, x), jnp.where(ok, v_next, v), ok), out
+        carry = (
+            jnp.where(ok, record.section, x),
+            jnp.where(ok, moved.section / norm, v),
+            ok,
+        )
+        return carry, (record, ok, jnp.log(norm))
 
-    v0 = jnp.ones_like(x0) / jnp.sqrt(x0.shape[0])
-    _, (records, alive, stretch) = jax.lax.scan(
-        body, (x0, v0, jnp.asarray(True)), None, length=steps
+    start = (x0, jnp.asarray(True))
+    if tangent:
+        start = (x0, jnp.ones_like(x0) / jnp.sqrt(x0.shape[0]), jnp.asarray(True))
+    _, (records, alive, *stretch) = jax.lax.scan(body, start, None, length=steps)
+    sections, step_time, step_length = nan_where(
+        alive, (records.section, records.step_time, records.step_length)
     )
-    sections, step_time, step_length, stretch = nan_where(
-        alive, (records.section, records.step_time, records.step_length, stretch)
-    )
+    extra = dict(stretch=nan_where(alive, stretch[0])) if tangent else {}
     speed = horizontal_speed(model, step_length, step_time)
     walked = jnp.sum(alive)
     fell = walked < steps
@@ -233,7 +239,6 @@ def _walk_one(
     kt, kl = step_time[transient:], step_length[transient:]
     mean_speed = nan_where(~fell, horizontal_speed(model, jnp.sum(kl), jnp.sum(kt)))
     result = first_failure(records.result, alive)
-    extra = dict(stretch=stretch) if tangent else {}
     return dict(
         **extra,
         sections=sections,
