@@ -6,6 +6,9 @@ from . import presets as presets
 from ._apps._reproduce import reproduce as reproduce
 from ._atlas import Atlas as Atlas
 from ._atlas import atlas as atlas
+from ._basin import Basin as Basin
+from ._basin import basin as basin
+from ._basin import basin_fraction as basin_fraction
 from ._bifurcation import Bifurcation as Bifurcation
 from ._bifurcation import bifurcation as bifurcation
 from ._boundary import BOUNDARY_KINDS as BOUNDARY_KINDS

@@ -26,6 +26,7 @@ __all__ = [
     "phase_portrait",
     "boundary",
     "atlas",
+    "basin",
 ]
 
 
@@ -242,4 +243,42 @@ def atlas(result, *, ax=None, speed_levels=8, mark=True):
     ax.set_ylabel(result.parameters[1])
     ax.set_title("stable period-1 gaits (green), speed contours (m/s)", fontsize=9)
     ax.legend(loc="best", fontsize=7)
+    return ax
+
+
+def basin(result, *, ax=None):
+    """A `jaxwalk.Basin` slice: each start coloured by where its walk went (settles
+    on the gait, falls, goes elsewhere), the gait starred. Returns the Axes."""
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
+    ax = _axes(ax)
+    vi, vj = (np.asarray(v) for v in result.values)
+    colors = ["#e8a0a0", "#b8dcb0", "#c0c4e8"]  # FELL, IN_BASIN, ELSEWHERE
+    ax.pcolormesh(
+        vi,
+        vj,
+        np.asarray(result.outcome).T,
+        cmap=ListedColormap(colors),
+        vmin=-0.5,
+        vmax=2.5,
+        shading="nearest",
+    )
+    i, j = result.coordinates
+    x = np.asarray(result.gait.state)
+    ax.plot(x[i], x[j], "k*", ms=11)
+    labels = ["falls", "settles on the gait", "goes elsewhere"]
+    ax.legend(
+        handles=[Patch(color=c, label=t) for c, t in zip(colors, labels, strict=True)]
+        + [ax.lines[-1]],
+        labels=[*labels, "the gait"],
+        fontsize=7,
+        loc="best",
+    )
+    names = ("q1 (rad)", "q̇1 (rad/s)", "q̇2 (rad/s)")
+    ax.set_xlabel(f"{names[i]} after heel strike")
+    ax.set_ylabel(f"{names[j]} after heel strike")
+    ax.set_title(
+        f"basin of the gait: {100 * result.fraction():.0f} % of the slice", fontsize=9
+    )
     return ax

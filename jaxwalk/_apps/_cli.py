@@ -665,6 +665,50 @@ def _cmd_design(args, model):
     return 0
 
 
+def _cmd_basin(args, model):
+    import jaxwalk as jw
+
+    from .. import plot
+
+    try:
+        coordinates = tuple(int(c) for c in args.coordinates.split(","))
+    except ValueError:
+        raise UserError(
+            f"--coordinates takes two of 0,1,2 (q1, q1dot, q2dot); got "
+            f"{args.coordinates!r}"
+        ) from None
+    gait = jw.find_gait(model, _parse_guess(args.guess), throw=False)
+    if not bool(gait.ok) or gait.period != 1:
+        return _no_gait(gait, args)
+    b = jw.basin(model, gait=gait, coordinates=coordinates, span=args.span, n=args.n)
+    _save_plot(args, lambda: plot.basin(b))
+    names = ("q1", "q1dot", "q2dot")
+    data = {
+        "coordinates": [names[i] for i in b.coordinates],
+        "values": [v.tolist() for v in b.values],
+        "gait_state": _jsonable(b.gait.state),
+        "fraction": b.fraction(),
+        "outcome": np.asarray(b.outcome).tolist(),
+        "outcome_codes": {"0": "fell", "1": "settles on the gait", "2": "elsewhere"},
+    }
+    if args.samples:
+        p, lo, hi = jw.basin_fraction(
+            model, gait=gait, span=args.span, samples=args.samples, seed=args.seed
+        )
+        data["box_fraction"] = {"fraction": p, "low_95": lo, "high_95": hi}
+    _write_out(args, data)
+    if args.json:
+        print(json.dumps(data, indent=2))
+    else:
+        print(b)
+        if args.samples:
+            print(
+                f"  box x*(1 ± {args.span:g}), {args.samples} random starts: "
+                f"{100 * p:.1f} % settle (95 %: {100 * lo:.1f}-{100 * hi:.1f} %)"
+            )
+    return 0
+
+
 def _cmd_reproduce(args):
     import jaxwalk as jw
 
@@ -885,6 +929,30 @@ def _parser():
         "--start", action="append", metavar="NAME=VALUE", help="the first design"
     )
     ds.add_argument("--max-iterations", type=int, default=60)
+    bs = sub.add_parser(
+        "basin",
+        epilog="example: jaxwalk basin --set slope=0.15 --n 21 --span 0.5 --samples 256 --plot basin.png",
+        parents=[common],
+        help="where walks released around the gait go: its basin of attraction",
+    )
+    bs.add_argument(
+        "--coordinates",
+        default="0,1",
+        metavar="I,J",
+        help="the two section coordinates of the slice (0: q1, 1: q1dot, 2: q2dot)",
+    )
+    bs.add_argument("--n", type=int, default=21, help="grid points per coordinate")
+    bs.add_argument(
+        "--span", type=float, default=0.5, help="the box x*(1 ± span) (relative)"
+    )
+    bs.add_argument(
+        "--samples",
+        type=int,
+        default=0,
+        help="also the box's fraction from N random starts",
+    )
+    bs.add_argument("--seed", type=int, default=0)
+    bs.add_argument("--plot", metavar="FILE.png")
     rp = sub.add_parser(
         "reproduce",
         epilog="example: jaxwalk reproduce --out study --points 5",
@@ -934,6 +1002,7 @@ def main(argv=None):
             "boundary": _cmd_boundary,
             "atlas": _cmd_atlas,
             "design": _cmd_design,
+            "basin": _cmd_basin,
         }[args.command]
         return command(args, model)
     except (UserError, ValueError) as e:
