@@ -79,6 +79,11 @@ class Gait(eqx.Module):
     - `foot_arc`: the largest angle between the stance leg and the slope normal
       over the period, rad: the walker rolls on `± foot_arc` of its foot circle.
       `min_hip_height`: the lowest hip height above the slope, m.
+    - `swing_clearance`: the swing foot's lowest mid-swing height above the slope
+      over the period, m (negative: it passes through the ground, which the paper's
+      rule, checking knee lock and heel strike only, allows; +inf if the foot has no
+      mid-swing minimum), and `swing_clearance_time`, when, s from that step's
+      heel strike. `Integrator(min_swing_clearance=...)` makes a dip a failure.
     - `strategy`: which attempt found it, an index into `STRATEGY_NAMES` (0:
       Newton from the guess, 1: Newton from the guess deflated away from a root
       that is not a gait, 2: the same in a small trust region, 3:
@@ -103,6 +108,8 @@ class Gait(eqx.Module):
     stable: Bool[Array, "*batch"]
     foot_arc: Float[Array, "*batch"]
     min_hip_height: Float[Array, "*batch"]
+    swing_clearance: Float[Array, "*batch"]
+    swing_clearance_time: Float[Array, "*batch"]
     strategy: Int[Array, "*batch"]
     strides: Int[Array, "*batch"]
     residual: Float[Array, "*batch"]
@@ -143,11 +150,23 @@ def _summary(g):
         f"({'stable' if bool(g.stable) else 'UNSTABLE'})",
         f"  foot arc used       ±{float(g.foot_arc):.4f} rad, lowest hip "
         f"{float(g.min_hip_height):.4f} m",
+        f"  swing clearance     {_clearance(g)}",
         f"  found by            {STRATEGY_NAMES[int(g.strategy)]} "
         f"({int(g.strides)} strides)",
         f"  residual            {float(g.residual):.2e}",
     ]
     return "\n".join(lines)
+
+
+def _clearance(g):
+    c = float(g.swing_clearance)
+    if not np.isfinite(c):
+        return "no mid-swing dip" if c > 0 else "n/a"
+    where = "below" if c < 0 else "above"
+    return (
+        f"{c * 1e3:+.3f} mm ({where} the slope) at "
+        f"{float(g.swing_clearance_time):.4f} s"
+    )
 
 
 def canonical_model(model):
@@ -817,7 +836,8 @@ def gait_at(
     result = RESULTS.where(rules_ok(model), result, RESULTS.invalid_parameters)
     good = result == RESULTS.successful
     out = nan_where(good, dict(zip(FIRST_ORDER, values, strict=True)))
-    x, multipliers, radius, foot_arc, min_hip = nan_where(
+    lowest = jnp.argmin(records.swing_clearance)
+    x, multipliers, radius, foot_arc, min_hip, clearance, clearance_time = nan_where(
         good,
         (
             x,
@@ -825,6 +845,8 @@ def gait_at(
             radius,
             jnp.max(records.contact_angle),
             jnp.min(records.min_hip_height),
+            records.swing_clearance[lowest],
+            records.swing_clearance_time[lowest],
         ),
     )
     return Gait(
@@ -840,6 +862,8 @@ def gait_at(
         stable=good & (radius < 1),
         foot_arc=foot_arc,
         min_hip_height=min_hip,
+        swing_clearance=clearance,
+        swing_clearance_time=clearance_time,
         strategy=used,
         strides=strides,
         residual=residual,

@@ -1,5 +1,7 @@
 """One step of the hybrid system: continuous phases with diffrax events, then impacts."""
 
+from collections.abc import Callable
+
 import diffrax
 import equinox as eqx
 import jax
@@ -61,6 +63,19 @@ class Integrator(eqx.Module):
       walker may roll (the foot arc is ± this angle about the leg's axis). A step
       beyond it is `RESULTS.lies_down`. Default 1.2 rad (69°): see docs/model.md
       ("Plausible gaits") for why; `jnp.pi / 2` turns the check off.
+    - `swing_foot_arc`: the swing foot whose mid-swing clearance is measured
+      (`StepRecord.swing_clearance`): the arc `± swing_foot_arc` (rad) of the foot
+      circle about the shank's axis. `None` (default): the angle this foot had
+      rolled to when it was lifted (`|q1|` at the heel strike that began the step;
+      on a periodic gait the arc the gait rolls on, `Gait.foot_arc`), i.e. a rigid
+      foot with just the arc the gait needs. `0.0`: the leg's end only (a foot that
+      lifts its toes in swing).
+    - `min_swing_clearance`: the strict foot-clearance rule, m. `None` (default,
+      the paper's rule): the swing foot is checked only at knee lock and heel
+      strike, and its mid-swing clearance is only reported. A number: a step whose
+      swing foot dips below it is `RESULTS.swing_foot_scuffs` (`0.0`: the foot may
+      not pass below the slope; a positive margin for a robot that must clear
+      bumps).
     """
 
     solver: diffrax.AbstractSolver = eqx.field(
@@ -75,6 +90,26 @@ class Integrator(eqx.Module):
     time_bound: float = eqx.field(static=True, default=20.0)
     event_tol: float = eqx.field(static=True, default=1e-13)
     max_contact_angle: float = eqx.field(static=True, default=1.2)
+    swing_foot_arc: float | None = eqx.field(static=True, default=None)
+    min_swing_clearance: float | None = eqx.field(static=True, default=None)
+
+    def __check_init__(self):
+        arc = self.swing_foot_arc
+        if arc is not None and not (
+            isinstance(arc, int | float) and 0 <= arc <= jnp.pi / 2
+        ):
+            raise ValueError(
+                f"swing_foot_arc must be None (the arc the step rolls on) or an "
+                f"angle in [0, pi/2] rad, got {arc!r}"
+            )
+        clear = self.min_swing_clearance
+        if clear is not None and not (
+            isinstance(clear, int | float) and abs(clear) < float("inf")
+        ):
+            raise ValueError(
+                f"min_swing_clearance must be None (report only) or a finite height "
+                f"in m (0.0: the foot may not pass below the slope), got {clear!r}"
+            )
 
     def controller(self):
         """The step-size controller the phases are integrated with."""
@@ -107,6 +142,12 @@ class StepRecord(eqx.Module):
     knee_clearance: jax.Array  # the same at knee lock, m (+inf: no knee lock)
     contact_angle: jax.Array  # largest |stance angle| over the step (foot arc), rad
     min_hip_height: jax.Array  # lowest hip height above the slope over the step, m
+    # The swing foot's lowest mid-swing height above the slope, m (the lowest point
+    # of its arc, `Integrator.swing_foot_arc`): the lowest local minimum between
+    # lift-off and heel strike (+inf if the foot only rises and falls), and its time
+    # from the step's start, s (NaN if none). Negative: it passes through the ground.
+    swing_clearance: jax.Array
+    swing_clearance_time: jax.Array
     result: RESULTS
 
 
@@ -131,7 +172,180 @@ def _vector_field(model, phase, n):
     return vf
 
 
-def _solve_phase(model, phase, q, qd, opts, *, dense):
+def lowest_foot_point(center, knee, radius, cos_arc, sin_arc):
+    """Height above the slope of the lowest point of a foot: the arc `± arc` of the
+    circle of `radius` about `center`, centred on the shank's axis (from `knee`
+    through `center`), slope frame, m. `cos_arc`, `sin_arc`: of the arc's half-angle.
+
+    With `u` the unit axis, the shank is `θ` from the slope normal, `cos θ = -u_y`,
+    `|sin θ| = |u_x|`. Within the arc (`cos θ >= cos arc`) the circle's bottom is on
+    the foot: `center_y - r`; beyond it, the arc's end nearest the ground:
+    `center_y - r cos(|θ| - arc)`."""
+    axis = center - knee
+    u = axis / jnp.sqrt(jnp.sum(axis * axis))
+    cos_theta = -u[1]
+    reach = jnp.where(
+        cos_theta >= cos_arc, 1.0, cos_theta * cos_arc + jnp.abs(u[0]) * sin_arc
+    )
+    return center[1] - radius * reach
+
+
+def _swing_foot(model, phase, q, qd, cos_arc, sin_arc):
+    """The swing foot's lowest point `(height, rate)`, m and m/s (`lowest_foot_point`)."""
+
+    def height(s):
+        pts = model.points(phase, s)
+        return lowest_foot_point(
+            pts["swing_center"], pts["swing_knee"], model.foot_radius, cos_arc, sin_arc
+        )
+
+    return jax.jvp(height, (q,), (qd,))
+
+
+def hermite_min(t0, c0, d0, t1, c1, d1):
+    """The minimum of a height over `[t0, t1]` where its rate turns from negative
+    (`d0 < 0`) to non-negative (`d1 >= 0`), from the cubic Hermite interpolant of
+    the ends' heights `c` and rates `d`: `(value, time)`; `(+inf, NaN)` where the rate
+    does not turn (elementwise).
+
+    On an adaptive solver's accepted steps the interpolant is accurate to `O(h⁴)`:
+    ~3e-7 m on the GB/T walker's mid-swing dip with Dopri8 at 1e-11
+    (tests/test_scuff.py checks it against a dense trajectory)."""
+    h = t1 - t0
+    cand = jnp.isfinite(t1) & (h > 0) & (d0 < 0) & (d1 >= 0)
+    # Harmless values where there is no minimum, so neither the value nor its
+    # derivative is NaN there.
+    h = jnp.where(cand, h, 1.0)
+    c0, c1 = jnp.where(cand, c0, 0.0), jnp.where(cand, c1, 0.0)
+    d0, d1 = jnp.where(cand, d0, -1.0), jnp.where(cand, d1, 1.0)
+    # p(s) = c0 + a1 s + a2 s² + a3 s³ on s in [0, 1]; p'(0) = a1 < 0 <= p'(1), so p'
+    # has one root in (0, 1]: the stable form of the quadratic's root.
+    a1 = h * d0
+    a2 = 3 * (c1 - c0) - h * (2 * d0 + d1)
+    a3 = 2 * (c0 - c1) + h * (d0 + d1)
+    disc = jnp.maximum(4 * a2 * a2 - 12 * a3 * a1, 1e-300)
+    s = jnp.clip(2 * a1 / (-2 * a2 - jnp.sqrt(disc)), 0.0, 1.0)
+    value = jnp.where(cand, c0 + s * (a1 + s * (a2 + s * a3)), jnp.inf)
+    return value, jnp.where(cand, t0 + s * h, jnp.nan)
+
+
+def _lower(a, b):
+    """The lower of two `(value, time)` minima."""
+    first = a[0] <= b[0]
+    return jnp.where(first, a[0], b[0]), jnp.where(first, a[1], b[1])
+
+
+def lowest_dip(t, c, cd):
+    """The lowest local minimum of a height `c(t)` sampled with its rate `cd` at
+    times `t` (`(n,)`; entries past the last sample `inf`): `(value, time)`,
+    `(+inf, NaN)` if none (`hermite_min` on every interval)."""
+    value, when = hermite_min(t[:-1], c[:-1], cd[:-1], t[1:], c[1:], cd[1:])
+    i = jnp.argmin(value)
+    return value[i], when[i]
+
+
+class _LowestPoint(diffrax.AbstractWrappedSolver):
+    """`solver`, also finding the lowest minimum of `height(y) -> (c, ċ)` over its
+    accepted steps. Its state: `(solver's state, the bracket: the accepted step
+    `(t, c, ċ)` at both ends whose rate turns from falling to rising and whose
+    lower end is the lowest so far, that end's height, the last accepted step's
+    start (t, c, ċ), accepted steps)`. The last step is still open when the solve
+    ends (an event cuts it): `close` ends it at the solution's end and minimises the
+    bracket's cubic (`hermite_min`). The first `skip` steps are no candidates (a
+    swing starts at the ground, rising: its first step is the lift-off, not a dip).
+
+    Measured on a 500-step walk of the GB/T walker (Tsit5): saving the heights at
+    every step (`SaveAt(steps=True)`, a `max_steps` buffer through the loop) made it
+    70 % slower, `hermite_min` at every step 20 %; this bracket costs one kinematics
+    evaluation and a few selects per step. (Of two dips whose lowest samples differ
+    by less than the interpolation's error, ~1e-7 m, it may report the other.)"""
+
+    solver: diffrax.AbstractSolver
+    height: Callable
+    lift_off: bool = eqx.field(static=True)
+
+    def __init__(self, solver, height, lift_off):
+        # `ForwardMode` gives a Runge-Kutta solver `scan_kind="lax"` (for forward-mode
+        # autodiff); the wrapper forwards isinstance checks, so it does that here.
+        if getattr(solver, "scan_kind", "") is None:
+            solver = eqx.tree_at(
+                lambda s: s.scan_kind, solver, "lax", is_leaf=lambda x: x is None
+            )
+        self.solver, self.height, self.lift_off = solver, height, lift_off
+
+    @property
+    def scan_kind(self):
+        return getattr(self.solver, "scan_kind", None)
+
+    @property
+    def term_structure(self):
+        return self.solver.term_structure
+
+    @property
+    def interpolation_cls(self):  # pyright: ignore
+        return self.solver.interpolation_cls
+
+    @property
+    def term_compatible_contr_kwargs(self):
+        return self.solver.term_compatible_contr_kwargs
+
+    def order(self, terms):
+        return self.solver.order(terms)
+
+    def strong_order(self, terms):
+        return self.solver.strong_order(terms)
+
+    def error_order(self, terms):
+        return self.solver.error_order(terms)
+
+    # The tracking state is one array (a few scalar leaves cost a select each per
+    # step attempt, which measured more than the arithmetic): `[bracket (t0, c0, ċ0,
+    # t1, c1, ċ1), the bracket's lower end, last start (t, c, ċ)]`.
+    def _start(self, t, y):
+        c, cd = self.height(y)
+        if self.lift_off:
+            # At the lift-off the foot leaves the ground: rising, whatever the
+            # round-off in its rate says.
+            cd = jnp.where(t > 0, cd, jnp.maximum(cd, 0.0))
+        return jnp.stack([jnp.asarray(t, c.dtype), c, cd])
+
+    def init(self, terms, t0, t1, y0, args):
+        start = self._start(t0, y0)
+        inf = jnp.full(1, jnp.inf, start.dtype)
+        track = jnp.concatenate([start, start, inf, start])
+        return self.solver.init(terms, t0, t1, y0, args), track
+
+    def step(self, terms, t0, t1, y0, args, solver_state, made_jump):
+        state, track = solver_state
+        y1, y_error, dense_info, state, result = self.solver.step(
+            terms, t0, t1, y0, args, state, made_jump
+        )
+        # The previous accepted step `[last t, t0]` is complete now.
+        track = self._add(track, self._start(t0, y0))
+        return y1, y_error, dense_info, (state, track), result
+
+    @staticmethod
+    def _add(track, b):
+        a = track[7:]
+        low = jnp.minimum(a[1], b[1])
+        lower = (b[0] > a[0]) & (a[2] < 0) & (b[2] >= 0) & (low < track[6])
+        kept = jnp.where(lower, jnp.concatenate([a, b, low[None]]), track[:7])
+        return jnp.concatenate([kept, b])
+
+    def close(self, solver_state, t_end, y_end):
+        """The lowest `(value, time)` over the whole solve, ending at `(t_end, y_end)`;
+        `(+inf, NaN)` if the height has no minimum in it."""
+        track = self._add(solver_state[1], self._start(t_end, y_end))
+        return hermite_min(*track[:6])
+
+    def func(self, terms, t0, y0, args):
+        return self.solver.func(terms, t0, y0, args)
+
+
+def _solve_phase(model, phase, q, qd, opts, arc, *, dense):
+    """One continuous phase to its event: `(t_end, q_end, qd_end, result, solution,
+    lowest)`, `lowest` the swing foot's lowest mid-swing `(height, time)` in it (the
+    foot the arc `± arc` = `(cos, sin)`, `lowest_foot_point`)."""
     n = q.shape[0]
     t_bound = opts.time_bound * model.time_scale()
 
@@ -142,21 +356,25 @@ def _solve_phase(model, phase, q, qd, opts, *, dense):
         # The stance leg parallel to the slope: the walker lies on the ground.
         return jnp.cos(y[0])
 
+    def height(y):
+        return _swing_foot(model, phase, y[:n], y[n:], *arc)
+
     event = diffrax.Event(
         (main, fell),
         root_finder=optx.Newton(rtol=opts.event_tol, atol=opts.event_tol),
         direction=(model.guard_direction(phase), False),
     )
+    solver = _LowestPoint(opts.solver, height, lift_off=phase == 0)
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(_vector_field(model, phase, n)),
-        opts.solver,
+        solver,
         0.0,
         t_bound,
         None,
         jnp.concatenate([q, qd]),
         stepsize_controller=opts.controller(),
         event=event,
-        saveat=diffrax.SaveAt(t1=True, dense=dense),
+        saveat=diffrax.SaveAt(t1=True, dense=dense, solver_state=True),
         adjoint=diffrax.ForwardMode(),
         max_steps=opts.max_steps,
         throw=False,
@@ -179,7 +397,8 @@ def _solve_phase(model, phase, q, qd, opts, *, dense):
         ),
     )
     y = sol.ys[-1]
-    return sol.ts[-1], y[:n], y[n:], result, sol
+    lowest = solver.close(sol.solver_state, sol.ts[-1], y)
+    return sol.ts[-1], y[:n], y[n:], result, sol, lowest
 
 
 def ground_reaction(model, phase, q, qd):
@@ -219,6 +438,14 @@ def _impact_is_unilateral(model, pre, post, q, qd, nu, nud, weights):
     return (impulse_y >= 0) & (trailing[1] >= -scale)
 
 
+def _impact_minimum(before, after, t):
+    """A minimum at an impact that turns the swing foot from falling to rising:
+    `(height, time)` from the foot's `(height, rate)` before and after, else
+    `(+inf, NaN)`."""
+    kink = (before[1] < 0) & (after[1] >= 0)
+    return jnp.where(kink, after[0], jnp.inf), jnp.where(kink, t, jnp.nan)
+
+
 def step(model, x, opts, *, dense=False):
     """Run one step from the section state `x`; returns `(StepRecord, phase_solutions)`."""
     # An absurd start (a diverging Newton iterate: non-finite, the stance leg past
@@ -241,10 +468,23 @@ def step(model, x, opts, *, dense=False):
     clearance = jnp.asarray(0.0)
     knee_clearance = jnp.asarray(jnp.inf)
     step_length = jnp.asarray(0.0)
+    # The swing foot's lowest mid-swing point: the foot is `± arc` about the shank,
+    # by default the angle it had rolled to when it was lifted (`|q1|` at the heel
+    # strike that began this step; on a periodic gait the arc the gait rolls on).
+    arc = jnp.abs(x[0]) if opts.swing_foot_arc is None else opts.swing_foot_arc
+    arc = (jnp.cos(arc), jnp.sin(arc))
+    lowest = (jnp.asarray(jnp.inf), jnp.asarray(jnp.nan))
+    foot_before = None
     for phase in range(model.n_phases):
-        t_end, q_end, qd_end, res, sol = _solve_phase(
-            model, phase, q, qd, opts, dense=dense
+        if foot_before is not None:
+            foot_after = _swing_foot(model, phase, q, qd, *arc)
+            lowest = _lower(lowest, _impact_minimum(foot_before, foot_after, t_total))
+        t_start = t_total
+        t_end, q_end, qd_end, res, sol, dip = _solve_phase(
+            model, phase, q, qd, opts, arc, dense=dense
         )
+        lowest = _lower(lowest, (dip[0], t_start + dip[1]))
+        foot_before = _swing_foot(model, phase, q_end, qd_end, *arc)
         result = RESULTS.where(result == RESULTS.successful, res, result)
         sols.append(sol)
         t_total = t_total + t_end
@@ -309,6 +549,14 @@ def step(model, x, opts, *, dense=False):
         RESULTS.lies_down,
         result,
     )
+    swing_clearance, swing_clearance_time = lowest
+    if opts.min_swing_clearance is not None:
+        result = RESULTS.where(
+            (result == RESULTS.successful)
+            & (swing_clearance < opts.min_swing_clearance),
+            RESULTS.swing_foot_scuffs,
+            result,
+        )
     result = RESULTS.where(sane, result, RESULTS.nonphysical_state)
     section = jnp.where(sane, section, jnp.nan)
     x = x_input
@@ -327,6 +575,8 @@ def step(model, x, opts, *, dense=False):
         knee_clearance=knee_clearance,
         contact_angle=jnp.where(sane, contact, jnp.nan),
         min_hip_height=jnp.where(sane, hip_low, jnp.nan),
+        swing_clearance=jnp.where(sane, swing_clearance, jnp.nan),
+        swing_clearance_time=jnp.where(sane, swing_clearance_time, jnp.nan),
         result=result,
     )
     return record, sols

@@ -65,6 +65,12 @@ class RESULTS(diffrax.RESULTS):  # pyright: ignore[reportGeneralTypeIssues]
         "Non-physical gait: the post-impact state is not a valid start of a step "
         "(stance leg must lean back, move forward, and the swing leg be behind)."
     )
+    swing_foot_scuffs = (
+        "The swing foot dips below Integrator.min_swing_clearance (below the slope "
+        "for 0) in mid-swing: the foot would scuff the ground. The paper's rule, "
+        "which checks the foot only at knee lock and heel strike, lets this pass; "
+        "`min_swing_clearance=None` (the default) reports the clearance only."
+    )
 
 
 def is_successful(result) -> jax.Array:

@@ -58,6 +58,8 @@ class Simulation(eqx.Module):
             "step_time_s": np.asarray(s.step_time),
             "step_length_m": np.asarray(s.step_length),
             "speed_m_per_s": np.asarray(self.speed),
+            "swing_clearance_m": np.asarray(s.swing_clearance),
+            "swing_clearance_time_s": np.asarray(s.swing_clearance_time),
             "event_times_s": np.asarray(s.event_times),
             "result": [
                 RESULTS[jax.tree_util.tree_map(lambda a, i=i: a[i], s.result)] or "ok"

@@ -90,6 +90,11 @@ def _jsonable(x):
     return a.tolist()
 
 
+def _finite_or_none(x):
+    x = float(x)
+    return x if np.isfinite(x) else None
+
+
 def _gait_dict(gait):
     import jaxwalk as jw
 
@@ -107,6 +112,9 @@ def _gait_dict(gait):
         "stable": bool(gait.stable),
         "foot_arc_rad": float(gait.foot_arc),
         "min_hip_height_m": float(gait.min_hip_height),
+        # null when the foot has no mid-swing dip (+inf is not JSON)
+        "swing_clearance_m": _finite_or_none(gait.swing_clearance),
+        "swing_clearance_time_s": _finite_or_none(gait.swing_clearance_time),
         "residual": float(gait.residual),
         "strategy": STRATEGY_NAMES[int(gait.strategy)],
         "strides": int(gait.strides),
@@ -164,6 +172,25 @@ def _parse_guess(text):
     return np.array(values)
 
 
+def _integrator(args, base=None):
+    """`base` (default `Integrator()`) with the foot-clearance options given; the
+    same object when none is (so the stored programs are the same)."""
+    import jaxwalk as jw
+
+    base = jw.Integrator() if base is None else base
+    changes = {}
+    if args.min_swing_clearance is not None:
+        changes["min_swing_clearance"] = args.min_swing_clearance
+    if args.swing_foot_arc is not None:
+        changes["swing_foot_arc"] = args.swing_foot_arc
+    if not changes:
+        return base
+    try:
+        return dataclasses.replace(base, **changes)
+    except ValueError as e:
+        raise UserError(str(e)) from None
+
+
 def _cmd_gait(args, model):
     import jaxwalk as jw
 
@@ -172,6 +199,7 @@ def _cmd_gait(args, model):
         _parse_guess(args.guess),
         period=args.period,
         strategy=args.strategy,
+        integrator=_integrator(args),
         throw=False,
     )
     _write_out(args, {"model": jw.model_to_dict(model), "gait": _gait_dict(gait)})
@@ -193,6 +221,7 @@ def _cmd_sensitivity(args, model):
         guess=_parse_guess(args.guess),
         period=args.period,
         strategy=args.strategy,
+        integrator=_integrator(args),
         throw=False,
     )
     if sens.gait.result != jw.RESULTS.successful:
@@ -210,7 +239,9 @@ def _cmd_sensitivity(args, model):
 def _cmd_simulate(args, model):
     import jaxwalk as jw
 
-    sim = jw.simulate(model, _parse_guess(args.guess), steps=args.steps)
+    sim = jw.simulate(
+        model, _parse_guess(args.guess), steps=args.steps, integrator=_integrator(args)
+    )
     table = sim.table()
     if args.json:
         print(
@@ -219,12 +250,15 @@ def _cmd_simulate(args, model):
             )
         )
     else:
-        print(f"{'step':>5}{'time s':>12}{'length m':>12}{'speed m/s':>12}  result")
+        print(
+            f"{'step':>5}{'time s':>12}{'length m':>12}{'speed m/s':>12}"
+            f"{'clear. mm':>11}  result"
+        )
         for i in range(len(table["step"])):
             print(
                 f"{table['step'][i]:>5}{table['step_time_s'][i]:>12.6f}"
                 f"{table['step_length_m'][i]:>12.6f}{table['speed_m_per_s'][i]:>12.6f}"
-                f"  {table['result'][i]}"
+                f"{table['swing_clearance_m'][i] * 1e3:>11.3f}  {table['result'][i]}"
             )
     return 0 if bool(np.all(np.asarray(sim.alive))) else 1
 
@@ -274,6 +308,7 @@ def _cmd_sweep(args, model):
         guess=_parse_guess(args.guess),
         period=args.period,
         gradients=("speed",) if args.gradients else False,
+        integrator=_integrator(args),
         progress=None,
         **axes,
     )
@@ -305,7 +340,7 @@ def _cmd_walk(args, model):
 
     start = _parse_guess(args.guess)
     if start is None:
-        g = jw.find_gait(model, throw=False)
+        g = jw.find_gait(model, integrator=_integrator(args), throw=False)
         start = jw.release_state(g) if g.ok else None
     if args.animate is not None:
         if not args.animate.lower().endswith((".gif", ".mp4")):
@@ -328,13 +363,20 @@ def _cmd_walk(args, model):
         transient=transient,
         max_period=max_period,
         lyapunov=args.lyapunov,
+        integrator=_integrator(args, jw.WALKING),
         progress=None,
     )
     if args.animate is not None:
         import matplotlib
 
         matplotlib.use("Agg")
-        sim = jw.simulate(model, start, steps=args.animate_steps, samples=30)
+        sim = jw.simulate(
+            model,
+            start,
+            steps=args.animate_steps,
+            samples=30,
+            integrator=_integrator(args),
+        )
         if not bool(np.asarray(sim.alive)[0]):
             print(
                 f"jaxwalk: no film: the walker fell on its first step "
@@ -778,6 +820,20 @@ def _parser():
         help="how find_gait searches: Newton from the guess, then homotopy from "
         "the anchor walker, then Newton from a walk of the released walker (auto), "
         "or only one of them",
+    )
+    common.add_argument(
+        "--min-swing-clearance",
+        type=float,
+        metavar="M",
+        help="strict foot-clearance rule: a step whose swing foot dips below M "
+        "metres in mid-swing fails (0: not below the slope); default: report only",
+    )
+    common.add_argument(
+        "--swing-foot-arc",
+        type=float,
+        metavar="RAD",
+        help="the swing foot whose clearance is measured: ± RAD about the shank "
+        "(0: the leg's end); default: the arc the step rolls on in stance",
     )
     common.add_argument("--json", action="store_true", help="machine-readable output")
     common.add_argument(

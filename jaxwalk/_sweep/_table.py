@@ -137,6 +137,9 @@ class Sweep(eqx.Module):
                 "q2dot [rad/s]": flat(g.state)[:, 2],
                 "spectral_radius [1]": flat(g.spectral_radius),
                 "stable": flat(g.stable),
+                "foot_arc [rad]": flat(g.foot_arc),
+                "swing_clearance [m]": flat(g.swing_clearance),
+                "swing_clearance_time [s]": flat(g.swing_clearance_time),
             }
         )
         mult = flat(g.multipliers)
