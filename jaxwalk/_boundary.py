@@ -33,6 +33,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._axes import as_axis, measure
+from ._cache import cached
 from ._config import entry_point
 from ._continuation import (
     EASY,
@@ -129,6 +130,7 @@ def _system(model, applies, scales, kind, period, integrator, z):
     return jnp.concatenate([xk - x, g[None]]), (dp, records, m)
 
 
+@cached("boundary-evaluate")
 @eqx.filter_jit
 def _evaluate(model, applies, scales, kind, period, tol, integrator, z):
     """Equations, their Jacobian `(4, 5)`, multipliers, outputs and verification."""

@@ -244,7 +244,8 @@ def cached(name):
                 return fn(*args, **kwargs)
             avals = tuple(jax.ShapeDtypeStruct(np.shape(x), x.dtype) for x in leaves)
             static_leaves, static_tree = jtu.tree_flatten(static)
-            key = (name, in_tree, static_tree, tuple(map(repr, static_leaves)), avals)
+            statics = tuple(map(_static_repr, static_leaves))
+            key = (name, in_tree, static_tree, statics, avals)
             entry = _MEMORY.get(key)
             if entry is None:
                 entry = _lookup(name, fn, static, in_tree, avals, key)
@@ -257,12 +258,26 @@ def cached(name):
     return wrap
 
 
+def _static_repr(x):
+    """A static argument's part of the key: a module-level function by its name (its
+    repr holds an address that changes from process to process), else its repr."""
+    qualname = getattr(x, "__qualname__", None)
+    if callable(x) and isinstance(qualname, str) and "<" not in qualname:
+        return f"{getattr(x, '__module__', '?')}.{qualname}"
+    return repr(x)
+
+
 def _lookup(name, fn, static, in_tree, avals, key):
     text = repr((_machine(), key[1:4], [(a.shape, str(a.dtype)) for a in avals]))
     digest = hashlib.sha256(text.encode()).hexdigest()[:32]
     path = cache_dir() / f"{name}-{digest}{_SUFFIX}"
+    # A static argument known only by its address (a lambda, a closure, an object
+    # without a repr of its own) names a program no other process can ask for: it
+    # is compiled and kept in memory, not stored.
+    if any(" at 0x" in k for k in key[3]):
+        path = None
     entry = None
-    if path.is_file():
+    if path is not None and path.is_file():
         try:
             entry = _load(path)
             COUNTS["loaded"] += 1
@@ -273,7 +288,8 @@ def _lookup(name, fn, static, in_tree, avals, key):
         compiled, out_shapes = _compile(fn, static, in_tree, avals)
         COUNTS["compiled"] += 1
         try:
-            _store(path, compiled, out_shapes)
+            if path is not None:
+                _store(path, compiled, out_shapes)
         except Exception:  # noqa: BLE001
             # A read-only or full disk, or a program that cannot be serialised (a
             # host callback traced in by a caller's own jit): it costs the next

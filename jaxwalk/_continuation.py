@@ -19,6 +19,7 @@ import numpy as np
 import optimistix as optx
 
 from ._axes import DERIVED, SetField, measure
+from ._cache import cached
 from ._config import entry_point
 from ._find import find_gait
 from ._gait import (
@@ -146,6 +147,7 @@ def _residual(model, apply, scale, period, integrator, y):
     return xk - y[:3], (m, records)
 
 
+@cached("continuation-evaluate")
 @eqx.filter_jit
 def _evaluate(model, apply, scale, period, tol, integrator, y):
     """Jacobian `(3, 4)`, multipliers, outputs and verification at branch point `y`."""
@@ -171,6 +173,7 @@ def _evaluate(model, apply, scale, period, tol, integrator, y):
     )
 
 
+@cached("continuation-correct")
 @eqx.filter_jit
 def _correct(model, apply, scale, period, tol, max_steps, integrator, y_pred, t):
     """Newton on `[F(y); t · (y - y_pred)] = 0` from `y_pred`."""
