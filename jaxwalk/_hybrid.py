@@ -246,19 +246,20 @@ def lowest_dip(t, c, cd):
 
 class _LowestPoint(diffrax.AbstractWrappedSolver):
     """`solver`, also finding the lowest minimum of `height(y) -> (c, ċ)` over its
-    accepted steps. Its state: `(solver's state, the bracket: the accepted step
-    `(t, c, ċ)` at both ends whose rate turns from falling to rising and whose
-    lower end is the lowest so far, that end's height, the last accepted step's
-    start (t, c, ċ), accepted steps)`. The last step is still open when the solve
-    ends (an event cuts it): `close` ends it at the solution's end and minimises the
-    bracket's cubic (`hermite_min`). The first `skip` steps are no candidates (a
-    swing starts at the ground, rising: its first step is the lift-off, not a dip).
+    accepted steps. Its state: `(solver's state, track)`, the track the accepted
+    step (`(t, c, ċ)` at both ends) whose rate turns from falling to rising and
+    whose lower end is the lowest so far, and the last accepted step's start. The
+    last step is still open when the solve ends (an event cuts it): `close` ends it
+    at the solution's end and minimises the bracket's cubic (`hermite_min`). With
+    `lift_off`, the foot rises at `t = 0` whatever the round-off in its rate (a
+    swing starts at the ground: its first step is the lift-off, not a dip).
 
     Measured on a 500-step walk of the GB/T walker (Tsit5): saving the heights at
     every step (`SaveAt(steps=True)`, a `max_steps` buffer through the loop) made it
     70 % slower, `hermite_min` at every step 20 %; this bracket costs one kinematics
-    evaluation and a few selects per step. (Of two dips whose lowest samples differ
-    by less than the interpolation's error, ~1e-7 m, it may report the other.)"""
+    evaluation and a few selects per step, and nothing where the clearance is not
+    used (XLA removes it). (Of two dips whose lowest samples differ by less than the
+    interpolation's error, ~1e-7 m, it may report the other.)"""
 
     solver: diffrax.AbstractSolver
     height: Callable

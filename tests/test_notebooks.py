@@ -21,6 +21,7 @@ NAMES = (
     "04_stability",
     "05_design",
     "06_stability_atlas",
+    "07_basins_scuffing_chaos",
 )
 
 
@@ -166,3 +167,30 @@ def test_stability_atlas(execute):
     np.testing.assert_allclose(got["rate"], 0.9, atol=0.01)
     assert got["error"] < 1e-4
     assert len(_images(nb)) >= 1  # (the quick run leaves out the atlases)
+
+
+def test_basins_scuffing_chaos(execute):
+    got, nb = execute(
+        "07_basins_scuffing_chaos",
+        "dict(slice=slice_.fraction(), fractions={str(k): v for k, v in"
+        " fractions.items()}, scuff=scuff, lam=lam.tolist(), band=band.tolist(),"
+        " rho=rho15, census=[int(np.sum(r['rigid'] < 0)) for r in census],"
+        " gaits=[r['gaits'] for r in census])",
+    )
+    # The basin: neither everything nor nothing (tests/test_basin.py).
+    assert 0 < got["slice"] < 1
+    for p, lo, hi in got["fractions"].values():
+        assert 0 < p < 1 and lo <= p <= hi
+    # The rigid foot dips 43.8 mm on the paper's gait, 18.6 mm at 0.15
+    # (tests/test_scuff.py against a dense trajectory).
+    np.testing.assert_allclose(
+        list(got["scuff"].values()), [-0.0438, -0.0186], atol=3e-4
+    )
+    # Fig 4 (foot radius 0.40-0.42 L): every verified gait there scuffs.
+    assert got["gaits"][0] > 0 and got["census"] == got["gaits"]
+    # Lyapunov exponents at 0.15, 0.19, 0.195, 0.2 (tests/test_lyapunov.py): ln ρ on
+    # the stable gait; negative on the stable period-2 gait; positive (chaos) at 0.2.
+    lam, band = np.array(got["lam"]), np.array(got["band"])
+    assert abs(lam[0] - np.log(got["rho"])) < 3 * band[0] + 0.01
+    assert lam[1] + band[1] < 0 and lam[3] - band[3] > 0
+    assert len(_images(nb)) >= 3

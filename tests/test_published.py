@@ -99,8 +99,8 @@ def test_bhounsule_published_root_is_explained_by_its_extra_term():
     def stride(x):
         q, qd = section_to_state(model, x)
         for phase in range(model.n_phases):  # early swing, then late swing
-            _, q, qd, _, _ = _solve_phase(
-                model, phase, q, qd, Integrator(), dense=False
+            _, q, qd, _, _, _ = _solve_phase(
+                model, phase, q, qd, Integrator(), (1.0, 0.0), dense=False
             )
         qe, qde = q, qd
         nu, nud = jw.impact(model, 1, qe, qde)

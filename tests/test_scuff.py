@@ -2,6 +2,7 @@
 foot-clearance rule, against a dense trajectory and closed forms."""
 
 import dataclasses
+import json
 
 import jax
 import jax.numpy as jnp
@@ -148,3 +149,20 @@ def test_sweep_reports_the_clearance(gbt_gait):
 def test_bad_clearance_options(options, match):
     with pytest.raises(ValueError, match=match):
         jw.Integrator(**options)
+
+
+def test_cli_reports_the_clearance_and_applies_the_strict_rule(capsys, gbt_gait):
+    from jaxwalk._apps._cli import main
+
+    assert main(["gait", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    np.testing.assert_allclose(out["swing_clearance_m"], gbt_gait.swing_clearance)
+    guess = ",".join(f"{v:.17g}" for v in np.asarray(gbt_gait.state))
+    strict = ["--min-swing-clearance", "0", "--swing-foot-arc", "0"]
+    argv = ["simulate", "--steps", "1", "--guess", guess, *strict, "--json"]
+    assert main(argv) == 1  # the step fails: the leg's end dips 1.8 mm
+    table = json.loads(capsys.readouterr().out)
+    assert -0.0019 < table["swing_clearance_m"][0] < -0.0017
+    assert "scuff" in table["result"][0]
+    assert main(["gait", "--swing-foot-arc", "3"]) == 2
+    assert "swing_foot_arc must be None" in capsys.readouterr().err
