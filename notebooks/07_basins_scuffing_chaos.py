@@ -56,8 +56,9 @@ ax = jw.plot.basin(slice_)
 plt.show()
 
 # %% [markdown]
-# The basin is a band along the gait's slow direction: a larger step angle goes
-# with a slower stance rate. Away from it the walker falls. The same count over the
+# The basin is a narrow band through the gait, with thin fingers off it: a larger
+# step angle must come with a faster (more negative) stance rate. Everywhere else in
+# the slice the walker falls within 60 steps; no start goes to another attractor. The same count over the
 # whole box `x* (1 ± 0.5)` (all three coordinates, uniform random starts, with a 95 %
 # Wilson interval), at the two slopes of the issue and, in the full run, across the
 # stable window:
@@ -184,18 +185,17 @@ for r in census:
     if not r["gaits"]:
         print(f"{r['study']:<22}{0:>6}  (no verified gait)")
         continue
-    dips = -1e3 * r["rigid"]
-    line = (
-        f"{r['study']:<22}{r['gaits']:>6}  {np.sum(r['rigid'] < 0):>3} "
-        f"({dips.min():5.1f} - {dips.max():5.1f})"
-    )
+    dips = -1e3 * r["rigid"][r["rigid"] < 0]
+    span = f"({dips.min():5.1f} - {dips.max():5.1f})" if dips.size else ""
+    line = f"{r['study']:<22}{r['gaits']:>6}  {dips.size:>3} {span:<15}"
     if "leg_end" in r:
         e = r["leg_end"]
         line += f"       {np.sum(e < 0):>3} (up to {max(0.0, -1e3 * e.min()):.1f} mm)"
     print(line)
+scuffs = -1e3 * every[every < 0]
 print(
-    f"all: {np.sum(every < 0)} of {every.size} verified gaits scuff with the rigid "
-    f"foot, by {-1e3 * every.max():.1f} - {-1e3 * every.min():.1f} mm"
+    f"all: {scuffs.size} of {every.size} verified gaits scuff with the rigid foot, "
+    f"by {scuffs.min():.1f} - {scuffs.max():.1f} mm (median {np.median(scuffs):.1f})"
 )
 if not QUICK:
     ends = np.concatenate([r["leg_end"] for r in census])
@@ -240,7 +240,8 @@ for s in lyap_slopes:
     )
     exponents.append((float(w.lyapunov), float(w.lyapunov_band), w.kind()))
     if float(s) in (0.15, 0.19, 0.2):
-        print(f"slope {s}: {w.kind()}")
+        lam_s, band_s = exponents[-1][:2]
+        print(f"slope {s}: {w.kind()}; exponent {lam_s:+.4f} ± {band_s:.4f} per step")
 lam = np.array([e[0] for e in exponents])
 band = np.array([e[1] for e in exponents])
 rho15 = float(stable.spectral_radius)
@@ -261,4 +262,5 @@ plt.show()
 # 0 at each period doubling (a multiplier at -1) and drops in between, where the
 # period-2 and period-4 gaits are stable; beyond the cascade (≈ 0.197) it is
 # positive. At the paper's slope 0.2 a small error in the state grows by e^0.39 ≈
-# 1.5 a step: the speed the paper reports is the average of a chaotic walk.
+# 1.5 a step: the speed the paper reports is the average of a chaotic walk. Above
+# 0.2 the released walker falls (no exponent).
