@@ -235,15 +235,6 @@ def _lower(a, b):
     return jnp.where(first, a[0], b[0]), jnp.where(first, a[1], b[1])
 
 
-def lowest_dip(t, c, cd):
-    """The lowest local minimum of a height `c(t)` sampled with its rate `cd` at
-    times `t` (`(n,)`; entries past the last sample `inf`): `(value, time)`,
-    `(+inf, NaN)` if none (`hermite_min` on every interval)."""
-    value, when = hermite_min(t[:-1], c[:-1], cd[:-1], t[1:], c[1:], cd[1:])
-    i = jnp.argmin(value)
-    return value[i], when[i]
-
-
 class _LowestPoint(diffrax.AbstractWrappedSolver):
     """`solver`, also finding the lowest minimum of `height(y) -> (c, ċ)` over its
     accepted steps. Its state: `(solver's state, track)`, the track the accepted

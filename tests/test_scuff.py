@@ -11,7 +11,7 @@ import pytest
 
 import jaxwalk as jw
 from jaxwalk._gait import canonical_model
-from jaxwalk._hybrid import _swing_foot, lowest_dip, lowest_foot_point
+from jaxwalk._hybrid import _swing_foot, hermite_min, lowest_foot_point
 
 #: Samples per phase of the dense reference trajectory (Dopri8's own interpolant):
 #: ~1.6e-5 s apart on the GB/T step, so the grid's lowest sample is within ~1e-9 m
@@ -85,6 +85,14 @@ def test_leg_end_clearance_and_the_strict_rule(gbt, gbt_gait):
     assert sim.result == jw.RESULTS.successful
     # The default (rigid foot) still dips at 0.15: the rule measures that foot.
     assert float(g.swing_clearance) < 0
+
+
+def lowest_dip(t, c, cd):
+    """The lowest local minimum of `c(t)` sampled with its rate `cd` at times `t`
+    (`hermite_min` on every interval): `(value, time)`, `(+inf, NaN)` if none."""
+    value, when = hermite_min(t[:-1], c[:-1], cd[:-1], t[1:], c[1:], cd[1:])
+    i = jnp.argmin(value)
+    return value[i], when[i]
 
 
 def test_lowest_dip_is_exact_on_polynomials():
