@@ -17,7 +17,7 @@ from ._gait import as_guess, canonical_model, horizontal_speed
 from ._hybrid import WALKING, Integrator, step
 from ._misc import nan_where
 from ._models._abstract import AbstractWalker
-from ._results import RESULTS, first_failure
+from ._results import RESULTS
 
 __all__ = [
     "LYAPUNOV_BATCHES",
@@ -190,55 +190,100 @@ def _tick(meter):
         bar.update(1)
 
 
+#: Walks of up to this many steps share one compiled program; a longer walk gets a
+#: buffer of the next power of two (`walk_capacity`). The number of steps, the
+#: transient and the tolerance are arguments of the program, not part of it, so a
+#: walk of 40 steps and one of 200 run one program (a new program costs tens of
+#: seconds to trace and compile; a step, milliseconds).
+MIN_CAPACITY = 64
+
+
+def walk_capacity(steps):
+    """The step buffer of a walk of `steps` steps: `MIN_CAPACITY` or the next power
+    of two above it."""
+    return max(MIN_CAPACITY, 1 << (int(steps) - 1).bit_length())
+
+
 def _walk_one(
-    model, x0, steps, transient, max_period, tol, integrator, meter=None, tangent=False
+    model,
+    x0,
+    steps,
+    transient,
+    max_period,
+    tol,
+    integrator,
+    meter=None,
+    tangent=False,
+    *,
+    capacity,
 ):
-    def body(carry, _):
-        # The carry is `(x, alive)`, with the tangent vector `v` in the middle
-        # when `tangent` (the plain walk's program is left as it was).
-        x, alive = carry[0], carry[-1]
-        if meter is not None:
-            jax.debug.callback(_tick, meter)
+    """`steps` steps from `x0` (a traced count: the loop runs that many), recorded in
+    buffers of `capacity` steps; entries from `steps` on are padding (not alive)."""
+
+    def advance(x, v):
+        # One step: the new state (and, when `tangent`, the renormalised tangent
+        # vector and its log stretch: the step map's Jacobian applied to `v`,
+        # forward mode through the events).
         if not tangent:
             record, _ = step(model, x, integrator)
-            ok = alive & (record.result == RESULTS.successful)
-            return (jnp.where(ok, record.section, x), ok), (record, ok)
-        # The step map's Jacobian applied to the tangent vector (forward mode
-        # through the events), renormalised each step: its log stretch.
-        v = carry[1]
+            return record, None, None
         (record, _), (moved, _) = jax.jvp(
             lambda y: step(model, y, integrator), (x,), (v,)
         )
         norm = jnp.linalg.norm(moved.section)
-        ok = alive & (record.result == RESULTS.successful)
-        carry = (
-            jnp.where(ok, record.section, x),
-            jnp.where(ok, moved.section / norm, v),
-            ok,
-        )
-        return carry, (record, ok, jnp.log(norm))
+        return record, moved.section / norm, jnp.log(norm)
 
-    start = (x0, jnp.asarray(True))
-    if tangent:
-        start = (x0, jnp.ones_like(x0) / jnp.sqrt(x0.shape[0]), jnp.asarray(True))
-    _, (records, alive, *stretch) = jax.lax.scan(body, start, None, length=steps)
-    sections, step_time, step_length = nan_where(
-        alive, (records.section, records.step_time, records.step_length)
+    def body(i, carry):
+        x, v, alive, failure, buffers = carry
+        if meter is not None:
+            jax.debug.callback(_tick, meter)
+        record, moved, stretch = advance(x, v)
+        ok = alive & (record.result == RESULTS.successful)
+        # The first step that fails gives the walk's result.
+        failure = RESULTS.where(alive & ~ok, record.result, failure)
+        new = (record.section, record.step_time, record.step_length, ok)
+        if tangent:
+            new = (*new, stretch)
+            v = jnp.where(ok, moved, v)
+        buffers = tuple(b.at[i].set(n) for b, n in zip(buffers, new, strict=True))
+        return jnp.where(ok, record.section, x), v, ok, failure, buffers
+
+    n = x0.shape[0]
+    buffers = (
+        jnp.zeros((capacity, n), x0.dtype),
+        jnp.zeros(capacity, x0.dtype),
+        jnp.zeros(capacity, x0.dtype),
+        jnp.zeros(capacity, bool),
     )
-    extra = dict(stretch=nan_where(alive, stretch[0])) if tangent else {}
+    if tangent:
+        buffers = (*buffers, jnp.zeros(capacity, x0.dtype))
+    v0 = jnp.ones_like(x0) / jnp.sqrt(n)
+    start = (x0, v0, jnp.asarray(True), RESULTS.successful, buffers)
+    *_, result, buffers = jax.lax.fori_loop(0, steps, body, start)
+    sections, step_time, step_length, alive = buffers[:4]
+    sections, step_time, step_length = nan_where(
+        alive, (sections, step_time, step_length)
+    )
+    extra = dict(stretch=nan_where(alive, buffers[4])) if tangent else {}
     speed = horizontal_speed(model, step_length, step_time)
     walked = jnp.sum(alive)
     fell = walked < steps
-    kept = sections[transient:]
-    scale = tol * (1.0 + jnp.max(jnp.abs(kept), axis=0))
+    # The kept steps, `transient <= i < steps`: a NaN among them (a fall) makes the
+    # scale NaN and no period repeat, as for any fall.
+    index = jnp.arange(capacity)
+    kept = (index >= transient) & (index < steps)
+    top = jnp.max(jnp.where(kept[:, None], jnp.abs(sections), 0.0), axis=0)
+    scale = tol * (1.0 + top)
     period = jnp.asarray(0)
     for k in range(max_period, 0, -1):
-        repeats = jnp.all(jnp.abs(kept[k:] - kept[:-k]) <= scale)
+        pairs = (index >= transient + k) & (index < steps)
+        close = jnp.abs(sections - jnp.roll(sections, k, axis=0)) <= scale
+        repeats = jnp.all(jnp.where(pairs[:, None], close, True))
         period = jnp.where(repeats, k, period)
     period = jnp.where(fell, -1, period)
-    kt, kl = step_time[transient:], step_length[transient:]
-    mean_speed = nan_where(~fell, horizontal_speed(model, jnp.sum(kl), jnp.sum(kt)))
-    result = first_failure(records.result, alive)
+    kt = jnp.sum(jnp.where(kept, step_time, 0.0))
+    kl = jnp.sum(jnp.where(kept, step_length, 0.0))
+    mean_speed = nan_where(~fell, horizontal_speed(model, kl, kt))
     return dict(
         **extra,
         sections=sections,
@@ -256,10 +301,29 @@ def _walk_one(
 
 @eqx.filter_jit
 def _walk_single(
-    model, x0, steps, transient, max_period, tol, integrator, meter, tangent=False
+    model,
+    x0,
+    steps,
+    transient,
+    max_period,
+    tol,
+    integrator,
+    meter,
+    tangent=False,
+    *,
+    capacity,
 ):
     return _walk_one(
-        model, x0, steps, transient, max_period, tol, integrator, meter, tangent
+        model,
+        x0,
+        steps,
+        transient,
+        max_period,
+        tol,
+        integrator,
+        meter,
+        tangent,
+        capacity=capacity,
     )
 
 
@@ -269,10 +333,20 @@ _walk_quiet = cached("walk")(_walk_single)
 
 @cached("walk-batch")
 @eqx.filter_jit
-def _walk_batch(models, x0s, steps, transient, max_period, tol, integrator, tangent):
+def _walk_batch(
+    models, x0s, steps, transient, max_period, tol, integrator, tangent, *, capacity
+):
     return jax.vmap(
         lambda m, x: _walk_one(
-            m, x, steps, transient, max_period, tol, integrator, tangent=tangent
+            m,
+            x,
+            steps,
+            transient,
+            max_period,
+            tol,
+            integrator,
+            tangent=tangent,
+            capacity=capacity,
         )
     )(models, x0s)
 
@@ -366,7 +440,16 @@ def walk(
                     f"states must have shape (n, 3) matching the models; got {arr.shape}"
                 )
             n = arr.shape[0] if n is None else n
-    args = (int(steps), int(transient), int(max_period), float(tol), integrator)
+    # The counts and the tolerance enter the program as arrays (one program for
+    # every walk up to `walk_capacity(steps)` steps).
+    args = (
+        np.int32(steps),
+        np.int32(transient),
+        int(max_period),
+        np.float64(tol),
+        integrator,
+    )
+    capacity = walk_capacity(steps)
     if n is None:
         x0 = as_guess(stacked, state)
         bar = progress_bar(progress, steps, desc="walk", unit="step")
@@ -377,15 +460,24 @@ def walk(
             _METERS[meter] = bar
         try:
             if meter is None:
-                out = _walk_quiet(stacked, x0, *args, None, bool(lyapunov))
+                out = _walk_quiet(
+                    stacked, x0, *args, None, bool(lyapunov), capacity=capacity
+                )
             else:
-                out = _walk_single(stacked, x0, *args, np.int32(meter), bool(lyapunov))
+                out = _walk_single(
+                    stacked,
+                    x0,
+                    *args,
+                    np.int32(meter),
+                    bool(lyapunov),
+                    capacity=capacity,
+                )
             jax.block_until_ready(out)
         finally:
             _METERS.pop(meter, None)
             if bar is not None:
                 bar.close()
-        return _walk_result(out, transient, tol)
+        return _walk_result(out, steps, transient, tol)
     if (
         n is not None
         and not isinstance(model, list | tuple)
@@ -396,7 +488,7 @@ def walk(
     bar = progress_bar(progress, n, desc="walk", unit="walker")
     try:
         out = run_chunked(
-            lambda m, x: _walk_batch(m, x, *args, bool(lyapunov)),
+            lambda m, x: _walk_batch(m, x, *args, bool(lyapunov), capacity=capacity),
             (stacked, x0s),
             n,
             batch_size=batch_size,
@@ -405,10 +497,20 @@ def walk(
     finally:
         if bar is not None:
             bar.close()
-    return _walk_result(out, transient, tol)
+    return _walk_result(out, steps, transient, tol)
 
 
-def _walk_result(out, transient, tol):
+#: The `Walk` fields with a step axis (the last axis but for `sections`).
+_PER_STEP = ("sections", "step_time", "step_length", "speed", "alive", "stretch")
+
+
+def _walk_result(out, steps, transient, tol):
+    # The buffers hold `walk_capacity(steps)` steps: keep the `steps` walked.
+    out = dict(out)
+    for name in _PER_STEP:
+        if name in out:
+            a = out[name]
+            out[name] = a[..., :steps, :] if name == "sections" else a[..., :steps]
     if "stretch" in out:
         lam, band = lyapunov_exponent(out["stretch"], transient)
         out = dict(out, lyapunov=lam, lyapunov_band=band)

@@ -123,9 +123,11 @@ def test_reverse_mode_equals_forward_mode_equals_sensitivity(
     def speed(m):
         return jw.find_gait(m, guess=gbt_gait, throw=False).speed
 
+    # Both modes in one compiled program: the Newton solve and the rule's
+    # Jacobians are traced once for the two (126 against 198 CPU-s as two eager
+    # transformations, which compile a program each).
     with jax.enable_x64(True):
-        rev = jax.grad(speed)(model)
-        fwd = jax.jacfwd(speed)(model)
+        rev, fwd = jax.jit(lambda m: (jax.grad(speed)(m), jax.jacfwd(speed)(m)))(model)
     for name in FIELDS:
         s = float(getattr(gbt_speed_sensitivity.gradient, name))
         for other in (rev, fwd):

@@ -192,6 +192,30 @@ def test_walk_classifies_period_1_and_period_2(garcia_gait, garcia_branch):
     np.testing.assert_allclose(w2.mean_speed, g2.speed, rtol=1e-8)
 
 
+def test_walks_of_other_lengths_share_one_program(garcia_gait):
+    """The step count, the transient and the tolerance are arguments of the walk's
+    program: walks of 150 and 200 steps (one 256-step buffer) run one compiled
+    program, and the shorter is the longer's first steps, to the bit."""
+    from jaxwalk import _cache
+
+    long = jw.walk(jw.SimplestWalker(0.009), garcia_gait, steps=200)
+    before = dict(_cache.COUNTS)
+    short = jw.walk(
+        jw.SimplestWalker(0.009), garcia_gait, steps=150, transient=50, tol=1e-6
+    )
+    assert _cache.COUNTS == before  # neither compiled nor loaded: already in memory
+    assert short.sections.shape == (150, 3) and short.alive.shape == (150,)
+    np.testing.assert_array_equal(short.sections, long.sections[:150])
+    np.testing.assert_array_equal(short.step_time, long.step_time[:150])
+    assert int(short.steps_walked) == 150 and short.kind() == "period-1"
+    # Its own transient: the mean over steps 50-149, not the longer walk's 100-199.
+    kept = slice(50, 150)
+    v = np.sum(np.asarray(long.step_length)[kept]) / np.sum(
+        np.asarray(long.step_time)[kept]
+    )
+    assert abs(float(short.mean_speed) - v * float(np.cos(0.009))) < 1e-12
+
+
 def test_garcia_bifurcation_landmarks():
     """Garcia et al. (1998): stable period-1 for small slopes, period doubling near
     0.015, a cascade to chaos near 0.0184-0.0189, falls above about 0.019."""
