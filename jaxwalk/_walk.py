@@ -192,9 +192,10 @@ def _tick(meter):
 
 #: Walks of up to this many steps share one compiled program; a longer walk gets a
 #: buffer of the next power of two (`walk_capacity`). The number of steps, the
-#: transient and the tolerance are arguments of the program, not part of it, so a
-#: walk of 40 steps and one of 200 run one program (a new program costs tens of
-#: seconds to trace and compile; a step, milliseconds).
+#: transient, the longest period and the tolerance are arguments of the program,
+#: not part of it, so walks of 6 and 40 steps (or 150 and 200: a 256-step buffer)
+#: run one program (a new one costs tens of seconds to trace and compile; a step,
+#: a millisecond).
 MIN_CAPACITY = 64
 
 
@@ -274,12 +275,16 @@ def _walk_one(
     kept = (index >= transient) & (index < steps)
     top = jnp.max(jnp.where(kept[:, None], jnp.abs(sections), 0.0), axis=0)
     scale = tol * (1.0 + top)
-    period = jnp.asarray(0)
-    for k in range(max_period, 0, -1):
+
+    def shortest(j, period):
+        # k = max_period, ..., 1 (a traced count): the shortest repeating k wins.
+        k = max_period - j
         pairs = (index >= transient + k) & (index < steps)
         close = jnp.abs(sections - jnp.roll(sections, k, axis=0)) <= scale
         repeats = jnp.all(jnp.where(pairs[:, None], close, True))
-        period = jnp.where(repeats, k, period)
+        return jnp.where(repeats, k, period)
+
+    period = jax.lax.fori_loop(0, max_period, shortest, jnp.asarray(0))
     period = jnp.where(fell, -1, period)
     kt = jnp.sum(jnp.where(kept, step_time, 0.0))
     kl = jnp.sum(jnp.where(kept, step_length, 0.0))
@@ -445,7 +450,7 @@ def walk(
     args = (
         np.int32(steps),
         np.int32(transient),
-        int(max_period),
+        np.int32(max_period),
         np.float64(tol),
         integrator,
     )
