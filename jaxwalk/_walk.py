@@ -304,55 +304,19 @@ def _walk_one(
     )
 
 
-@eqx.filter_jit
-def _walk_single(
-    model,
-    x0,
-    steps,
-    transient,
-    max_period,
-    tol,
-    integrator,
-    meter,
-    tangent=False,
-    *,
-    capacity,
-):
-    return _walk_one(
-        model,
-        x0,
-        steps,
-        transient,
-        max_period,
-        tol,
-        integrator,
-        meter,
-        tangent,
-        capacity=capacity,
-    )
-
-
+_walk_single = eqx.filter_jit(_walk_one)
 # Without the progress callback (a host callback cannot be stored), from the cache.
 _walk_quiet = cached("walk")(_walk_single)
 
 
 @cached("walk-batch")
 @eqx.filter_jit
-def _walk_batch(
-    models, x0s, steps, transient, max_period, tol, integrator, tangent, *, capacity
-):
+def _walk_batch(models, x0s, *args, capacity):
+    """`_walk_one` over a batch: `args` are `(steps, transient, max_period, tol,
+    integrator, tangent)`, with no progress meter."""
+    *walk, tangent = args
     return jax.vmap(
-        lambda m, x: _walk_one(
-            m,
-            x,
-            steps,
-            transient,
-            max_period,
-            tol,
-            integrator,
-            tangent=tangent,
-            capacity=capacity,
-        )
+        lambda m, x: _walk_one(m, x, *walk, None, tangent, capacity=capacity)
     )(models, x0s)
 
 
