@@ -9,8 +9,11 @@ fixes it (the function, the model class and its static options, the shapes and
 dtypes of the array arguments, the jaxwalk, jax and jaxlib versions, a digest of
 jaxwalk's source, the backend and CPU), and runs the stored executable. A miss
 compiles as usual and stores the result (`jax.experimental.serialize_executable`) in one file, written to a
-temporary name and renamed, so concurrent writers never leave half a file. An
-unreadable or stale file is rebuilt, never an error.
+temporary name and renamed, so concurrent writers never leave half a file. Two
+processes that miss the same program at once compile it once: the first holds a
+lock file beside the entry, the others wait for the entry and load it (a lock
+whose process is gone, or older than `LOCK_WAIT`, is taken over). An unreadable
+or stale file is rebuilt, never an error.
 
 Where it is: `$JAXWALK_CACHE_DIR`, else `$XDG_CACHE_HOME/jaxwalk`, else
 `~/.cache/jaxwalk` (subfolder `programs`). `JAXWALK_CACHE=0` turns it off (every
@@ -34,6 +37,7 @@ import pickle
 import platform
 import tempfile
 import threading
+import time
 from pathlib import Path
 
 import equinox as eqx
@@ -217,6 +221,97 @@ def _store(path, compiled, out_shapes):
         raise
 
 
+def _try_load(path):
+    """The stored entry at `path`, or `None` (no file; a corrupt, truncated or stale
+    one is removed, to be rebuilt)."""
+    if path is None or not path.is_file():
+        return None
+    try:
+        entry = _load(path)
+    except Exception:  # corrupt, truncated or stale: rebuild it
+        with contextlib.suppress(OSError):
+            path.unlink()
+        return None
+    COUNTS["loaded"] += 1
+    return entry
+
+
+def _compile_and_store(fn, static, in_tree, avals, path):
+    compiled, out_shapes = _compile(fn, static, in_tree, avals)
+    COUNTS["compiled"] += 1
+    try:
+        if path is not None:
+            _store(path, compiled, out_shapes)
+    except Exception:  # noqa: BLE001
+        # A read-only or full disk, or a program that cannot be serialised (a
+        # host callback traced in by a caller's own jit): it costs the next
+        # process speed, never this one its answer.
+        pass
+    return _Entry(compiled, jtu.tree_structure(_skeleton(out_shapes)))
+
+
+#: How long a process waits for another that compiles the same program, s (a cold
+#: compile takes 20-60 s on a 2-core CPU, longer when both cores are busy); after
+#: that, or when the other process is gone, it compiles the program itself.
+LOCK_WAIT = 600.0
+_POLL = 0.2
+
+
+def _lock_owner_gone(lock):
+    """Whether the process named in `lock` (`host pid`) no longer runs (a lock left
+    by a killed process). A lock from another host, or unreadable, counts as live
+    until `LOCK_WAIT` runs out."""
+    try:
+        host, pid = lock.read_text().split()
+        pid = int(pid)
+    except (OSError, ValueError):
+        return False
+    if host != platform.node():
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    except OSError:
+        return False
+    return False
+
+
+@contextlib.contextmanager
+def _compile_lock(path):
+    """Hold the compile lock of `path` (a `.lock` file beside it, created
+    exclusively), or return once another holder has stored the program at `path`.
+    Never raises: where no lock can be made (a read-only folder) the body runs
+    unlocked."""
+    lock = path.with_name(path.name + ".lock")
+    deadline = time.monotonic() + LOCK_WAIT
+    fd = None
+    while fd is None:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            if path.is_file():
+                break
+            if time.monotonic() > deadline or _lock_owner_gone(lock):
+                with contextlib.suppress(OSError):
+                    lock.unlink()
+            else:
+                time.sleep(_POLL)
+        except OSError:
+            break
+    if fd is None:
+        yield
+        return
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(f"{platform.node()} {os.getpid()}")
+        yield
+    finally:
+        with contextlib.suppress(OSError):
+            lock.unlink()
+
+
 def _bypass(leaves):
     # Traced arguments (inside jit/vmap/autodiff) and arrays spread over several
     # devices (a stored executable is compiled for one) take the traced path.
@@ -276,26 +371,16 @@ def _lookup(name, fn, static, in_tree, avals, key):
     # is compiled and kept in memory, not stored.
     if any(" at 0x" in k for k in key[3]):
         path = None
-    entry = None
-    if path is not None and path.is_file():
-        try:
-            entry = _load(path)
-            COUNTS["loaded"] += 1
-        except Exception:  # corrupt, truncated or stale: rebuild it
-            with contextlib.suppress(OSError):
-                path.unlink()
-    if entry is None:
-        compiled, out_shapes = _compile(fn, static, in_tree, avals)
-        COUNTS["compiled"] += 1
-        try:
-            if path is not None:
-                _store(path, compiled, out_shapes)
-        except Exception:  # noqa: BLE001
-            # A read-only or full disk, or a program that cannot be serialised (a
-            # host callback traced in by a caller's own jit): it costs the next
-            # process speed, never this one its answer.
-            pass
-        entry = _Entry(compiled, jtu.tree_structure(_skeleton(out_shapes)))
+    entry = _try_load(path)
+    if entry is None and path is not None:
+        # Another process compiling the same program (a second worker, a notebook
+        # kernel, a second shell): wait for its file rather than compile it twice.
+        with _compile_lock(path):
+            entry = _try_load(path)
+            if entry is None:
+                entry = _compile_and_store(fn, static, in_tree, avals, path)
+    elif entry is None:
+        entry = _compile_and_store(fn, static, in_tree, avals, None)
     with _LOCK:
         _MEMORY[key] = entry
     return entry

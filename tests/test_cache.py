@@ -1,8 +1,9 @@
 """The stored-program cache: a second process loads instead of compiling, a corrupt
-entry is rebuilt, concurrent writers leave a valid entry, and a stored program
-gives the traced program's numbers."""
+entry is rebuilt, two processes that miss at once compile once (the other waits
+for the file), and a stored program gives the traced program's numbers."""
 
 import os
+import platform
 import subprocess
 import sys
 import textwrap
@@ -52,29 +53,38 @@ def _child(folder, n=1):
     return outs
 
 
-def test_second_process_loads_and_corrupt_entries_are_rebuilt(tmp_path):
-    (first,) = _child(tmp_path)
-    assert first[1:] == (0, 1)  # nothing to load: compiled and stored
-    (second,) = _child(tmp_path)
-    assert second[1:] == (1, 0)  # loaded, no compile
-    assert second[0] == first[0]
-    (entry,) = (tmp_path / "programs").glob("gait-*.jwx")
-    entry.write_bytes(b"not a program")  # e.g. a disk filled mid-write elsewhere
-    (third,) = _child(tmp_path)
-    assert third == first  # rebuilt (compiled again), same answer
-    assert entry.stat().st_size > 1000
-    (fourth,) = _child(tmp_path)
-    assert fourth[1:] == (1, 0)  # the rebuilt entry is a good one
+def _dead_pid():
+    # A process that has exited (its pid free, as a killed compiler's would be).
+    done = subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    return int(done.stdout)
 
 
-def test_concurrent_writers_leave_one_valid_entry(tmp_path):
+def test_processes_share_programs_and_rebuild_corrupt_entries(tmp_path):
+    programs = tmp_path / "programs"
+    # Two processes miss at once: one compiles, the other waits for its file
+    # (the compile lock) and loads it; no temporary or lock is left behind.
     outs = _child(tmp_path, n=2)
     assert outs[0][0] == outs[1][0]
-    entries = list((tmp_path / "programs").glob("*.jwx"))
-    assert len(entries) == 1  # no half-written temporaries left beside it
-    assert not list((tmp_path / "programs").glob(".tmp-*"))
-    (after,) = _child(tmp_path)
-    assert after[1:] == (1, 0) and after[0] == outs[0][0]
+    assert sorted(o[1:] for o in outs) == [(0, 1), (1, 0)]
+    (entry,) = programs.glob("gait-*.jwx")
+    assert not list(programs.glob(".tmp-*")) and not list(programs.glob("*.lock"))
+    (again,) = _child(tmp_path)
+    assert again == (outs[0][0], 1, 0)  # a later process loads, no compile
+    # A corrupt entry (e.g. a disk filled mid-write elsewhere), and the lock of a
+    # compiler that was killed: the next process rebuilds it, same answer.
+    entry.write_bytes(b"not a program")
+    lock = entry.with_name(entry.name + ".lock")
+    lock.write_text(f"{platform.node()} {_dead_pid()}")
+    (rebuilt,) = _child(tmp_path)
+    assert rebuilt == (outs[0][0], 0, 1)
+    assert entry.stat().st_size > 1000 and not lock.exists()
+    (last,) = _child(tmp_path)
+    assert last[1:] == (1, 0)  # the rebuilt entry is a good one
 
 
 def test_edited_source_is_a_different_key(tmp_path):
