@@ -72,14 +72,35 @@ def _pad3(a):
     return a if a.shape[-1] == 3 else jnp.concatenate([a, a[..., -1:]], axis=-1)
 
 
+#: `simulate`'s buffers: samples per phase in one of at least 64 (the next power
+#: of two), and steps in one of at least `MIN_CELLS // sample buffer` (64 steps at
+#: up to 64 samples). Simulations whose counts fit the same buffers run one
+#: compiled program: the counts are arguments, and the padding is cut off.
+MIN_SAMPLES, MIN_CELLS = 64, 64 * 64
+
+
+def _pow2(n):
+    return 1 << (int(n) - 1).bit_length()
+
+
+def simulate_capacity(steps, samples):
+    """`(step buffer, sample buffer)` of a simulation of `steps` steps sampled
+    `samples` times a phase."""
+    s = max(MIN_SAMPLES, _pow2(samples))
+    return max(_pow2(steps), max(1, MIN_CELLS // s)), s
+
+
 @cached("simulate")
 @eqx.filter_jit
-def _simulate(model, x0, steps, samples, integrator):
+def _simulate(model, x0, steps, samples, integrator, *, capacity):
+    """`steps` steps (a traced count) sampled `samples` times a phase (traced), in
+    buffers of `capacity = (steps, samples)`; entries past the counts are padding."""
     n_phases = model.n_phases
-    u = jnp.linspace(0.0, 1.0, samples)
+    cap_steps, cap_samples = capacity
+    # `linspace(0, 1, samples)`, then the end repeated to fill the buffer.
+    u = jnp.minimum(jnp.arange(cap_samples, dtype=x0.dtype) / (samples - 1), 1.0)
 
-    def body(carry, _):
-        x, position, t0, alive = carry
+    def sample(x, position, t0, alive):
         record, sols = step(model, x, integrator, dense=True)
         ok = alive & (record.result == RESULTS.successful)
         q0 = model.state_from_section(x)[0]
@@ -103,24 +124,34 @@ def _simulate(model, x0, steps, samples, integrator):
             start = end
         dense = (jnp.stack(ts), jnp.stack(qs), jnp.stack(qds))
         dense += ({k: jnp.stack(v) for k, v in pts.items()},)
-        out = (*nan_where(ok, dense), record, ok)
-        x_next = jnp.where(ok, record.section, x)
-        carry = (
-            x_next,
+        return record, ok, (*nan_where(ok, dense), record, ok)
+
+    def body(i, carry):
+        x, position, t0, alive, buffers = carry
+        record, ok, out = sample(x, position, t0, alive)
+        buffers = jax.tree_util.tree_map(lambda b, v: b.at[i].set(v), buffers, out)
+        return (
+            jnp.where(ok, record.section, x),
             jnp.where(ok, position + record.step_length, position),
             jnp.where(ok, t0 + record.step_time, t0),
             ok,
+            buffers,
         )
-        return carry, out
 
-    init = (x0, jnp.asarray(0.0), jnp.asarray(0.0), jnp.asarray(True))
-    (x_end, _, _, _), (t, q, qd, pts, records, alive) = jax.lax.scan(
-        body, init, None, length=steps
+    zero = jnp.asarray(0.0)
+    shapes = jax.eval_shape(lambda: sample(x0, zero, zero, jnp.asarray(True))[2])
+    # Padding steps are not alive (the `alive` buffer starts all False).
+    buffers = jax.tree_util.tree_map(
+        lambda a: jnp.zeros((cap_steps, *a.shape), a.dtype), shapes
     )
+    init = (x0, zero, zero, jnp.asarray(True), buffers)
+    x_end, *_, (t, q, qd, pts, records, alive) = jax.lax.fori_loop(0, steps, body, init)
     speed = nan_where(
         alive, horizontal_speed(model, records.step_length, records.step_time)
     )
-    result = first_failure(records.result, alive)
+    # The first real step that failed (padding counts as fine).
+    padding = jnp.arange(cap_steps) >= steps
+    result = first_failure(records.result, alive | padding)
     return Simulation(
         t=t,
         q=q,
@@ -131,6 +162,35 @@ def _simulate(model, x0, steps, samples, integrator):
         alive=alive,
         final_state=x_end,
         result=result,
+    )
+
+
+def _trim(sim, steps, samples):
+    """The simulation without its buffers' padding: `steps` steps, `samples` samples."""
+
+    def cut(a, dense):
+        # Concrete buffers are cut on the host (an eager slice of each array
+        # would compile a small program per shape: ~1 s in a new process).
+        if not isinstance(a, jax.core.Tracer):
+            a = np.asarray(a)
+        return a[:steps, :, :samples] if dense else a[:steps]
+
+    dense = (sim.t, sim.q, sim.qd, sim.points)
+    per_step = (sim.steps, sim.speed, sim.alive)
+    dense = jax.tree_util.tree_map(lambda a: cut(a, True), dense)
+    per_step = jax.tree_util.tree_map(lambda a: cut(a, False), per_step)
+    t, q, qd, points = dense
+    records, speed, alive = per_step
+    return Simulation(
+        t=t,
+        q=q,
+        qd=qd,
+        points=points,
+        steps=records,
+        speed=speed,
+        alive=alive,
+        final_state=sim.final_state,
+        result=sim.result,
     )
 
 
@@ -162,4 +222,13 @@ def simulate(
         raise ValueError(f"samples must be an integer >= 2, got {samples!r}")
     model = canonical_model(model)
     x0 = as_guess(model, state)
-    return _simulate(model, x0, int(steps), int(samples), integrator)
+    steps, samples = int(steps), int(samples)
+    sim = _simulate(
+        model,
+        x0,
+        np.int32(steps),
+        np.int32(samples),
+        integrator,
+        capacity=simulate_capacity(steps, samples),
+    )
+    return _trim(sim, steps, samples)

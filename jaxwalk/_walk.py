@@ -479,6 +479,10 @@ def _walk_result(out, steps, transient, tol):
     for name in _PER_STEP:
         if name in out:
             a = out[name]
+            # Concrete buffers are cut on the host (an eager slice compiles a small
+            # program per shape).
+            if not isinstance(a, jax.core.Tracer):
+                a = np.asarray(a)
             out[name] = a[..., :steps, :] if name == "sections" else a[..., :steps]
     if "stretch" in out:
         lam, band = lyapunov_exponent(out["stretch"], transient)

@@ -50,3 +50,29 @@ def test_a_fall_is_a_result_not_an_exception():
     assert not alive[0] and np.all(np.isnan(np.asarray(sim.speed)[~alive]))
     table = sim.table()
     assert table["result"][0] != "ok"
+
+
+def test_simulations_of_other_sizes_share_one_program(hsu_chen_gait):
+    """Steps and samples are arguments of the simulation's program: 6 steps at 30
+    samples and 3 steps at 40 (one 64 x 64 buffer) run one compiled program, and
+    the shorter is the longer's first steps, to the bit, its samples at its own
+    times."""
+    from jaxwalk import _cache
+
+    model = jw.KneedWalker()
+    six = jw.simulate(model, hsu_chen_gait, steps=6, samples=30)
+    before = dict(_cache.COUNTS)
+    three = jw.simulate(model, hsu_chen_gait, steps=3, samples=40)
+    two = jw.simulate(model, hsu_chen_gait, steps=1, samples=2)
+    assert _cache.COUNTS == before  # neither compiled nor loaded: already in memory
+    assert three.q.shape == (3, 2, 40, 3) and three.steps.step_time.shape == (3,)
+    np.testing.assert_array_equal(three.steps.step_time, six.steps.step_time[:3])
+    np.testing.assert_array_equal(three.steps.section, six.steps.section[:3])
+    # Both sample each phase from its start to its end, evenly.
+    np.testing.assert_array_equal(three.t[:, :, [0, -1]], six.t[:3, :, [0, -1]])
+    assert np.allclose(
+        np.diff(np.asarray(three.t), axis=-1).std(axis=-1), 0, atol=1e-15
+    )
+    # The two-sample simulation is each phase's ends.
+    np.testing.assert_array_equal(two.q, six.q[:1, :, [0, -1]])
+    assert bool(two.alive[0]) and two.result == jw.RESULTS.successful
