@@ -14,6 +14,8 @@ import dataclasses
 from collections.abc import Callable
 
 import equinox as eqx
+import jax
+import jax.numpy as jnp
 import numpy as np
 
 from ._models._abstract import segment_changes
@@ -91,6 +93,40 @@ class SetField:
 
     def __call__(self, model, value):
         return _replace(_check_field(model, self.name), **{self.name: value})
+
+
+class FieldAt(eqx.Module):
+    """`SetField` inside a compiled program: sets the model's float field number
+    `index` (the order of `dataclasses.fields`), an argument of the program, not
+    part of its key, so continuations and boundary curves in any fields of a
+    walker class share one compiled program."""
+
+    index: jax.Array
+
+    def __call__(self, model, value):
+        params, static = eqx.partition(model, eqx.is_inexact_array)
+        leaves, tree = jax.tree_util.tree_flatten(params)
+        stacked = jnp.stack(leaves)
+        leaves = list(stacked.at[self.index].set(value))
+        return eqx.combine(jax.tree_util.tree_unflatten(tree, leaves), static)
+
+
+def program_apply(model, apply):
+    """The `apply` a compiled program takes: a `SetField` as `FieldAt` (its field's
+    index as an argument) where every float field of `model` is a scalar, any other
+    `apply` (a derived axis: a module-level function, part of the key) as it is."""
+    if not isinstance(apply, SetField):
+        return apply
+    params = eqx.filter(model, eqx.is_inexact_array)
+    names = [
+        f.name
+        for f in dataclasses.fields(model)
+        if eqx.is_inexact_array(getattr(params, f.name))
+    ]
+    leaves = jax.tree_util.tree_leaves(params)
+    if apply.name not in names or any(np.ndim(x) != 0 for x in leaves):
+        return apply
+    return FieldAt(np.int32(names.index(apply.name)))
 
 
 def field(name: str, values) -> Axis:

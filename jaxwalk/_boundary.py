@@ -32,7 +32,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._axes import as_axis, measure
+from ._axes import as_axis, measure, program_apply
 from ._cache import cached
 from ._config import entry_point
 from ._continuation import (
@@ -294,10 +294,14 @@ def bifurcation_curve(
         )
     box = np.asarray(bounds, dtype=float)
 
+    # Field parameters enter the program as indices (`program_apply`): a walker
+    # class's curves in any two fields share one compiled program.
+    program_applies = tuple(program_apply(model, a) for a in applies)
+
     def evaluate(z):
         return _evaluate(
             model,
-            applies,
+            program_applies,
             np.asarray(scales),
             jnp.asarray(list(BOUNDARY_KINDS).index(kind)),
             int(period),

@@ -18,7 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
-from ._axes import DERIVED, SetField, measure
+from ._axes import DERIVED, SetField, measure, program_apply
 from ._cache import cached
 from ._config import entry_point
 from ._find import find_gait
@@ -275,8 +275,10 @@ def continuation(
     )
     period = gait.period
     # The scale goes into the compiled programs as an array, not a Python float
-    # (a static value): every start value would otherwise compile them again.
-    args = (apply, np.asarray(scale), int(period))
+    # (a static value): every start value would otherwise compile them again; a
+    # field parameter goes in as its index (`program_apply`), so a walker class's
+    # continuations in any field share the programs.
+    args = (program_apply(model, apply), np.asarray(scale), int(period))
     y = np.concatenate([np.asarray(gait.state), [start / scale]])
     direction = np.sign(stop - start)
     ev = _evaluate(model, *args, tol, integrator, jnp.asarray(y))

@@ -301,6 +301,15 @@ def test_gbt_fold_matches_brute_force(gbt):
     k = np.flatnonzero(ok)[0]
     assert ok[k:].all()
     assert grid[k - 1] <= fold <= grid[k]
+    # A continuation in another field of the walker runs the same compiled
+    # programs (the field is an argument, `program_apply`): no compile, no load.
+    from jaxwalk import _cache
+
+    counts = dict(_cache.COUNTS)
+    r = jw.continuation(gbt, "foot_radius", stop=0.33, ds_max=0.3, max_points=3)
+    assert _cache.COUNTS == counts
+    assert r.parameter == "foot_radius" and len(r.values) >= 2
+    assert r.values[-1] > r.values[0] and np.isfinite(r.speed).all()
 
 
 def test_sweep_stability_gradient_equals_sensitivity(gbt, gbt_gait):
