@@ -62,7 +62,10 @@ class Simulation(eqx.Module):
             "swing_clearance_time_s": np.asarray(s.swing_clearance_time),
             "event_times_s": np.asarray(s.event_times),
             "result": [
-                RESULTS[jax.tree_util.tree_map(lambda a, i=i: a[i], s.result)] or "ok"
+                RESULTS[
+                    jax.tree_util.tree_map(lambda a, i=i: np.asarray(a[i]), s.result)
+                ]
+                or "ok"
                 for i in range(len(np.asarray(self.alive)))
             ],
         }
