@@ -1,9 +1,22 @@
 """Small tree helpers shared across the core (as optimistix's `_misc.py`)."""
 
+import jax
 import jax.numpy as jnp
 import jax.tree_util as jtu
+import numpy as np
 
-__all__ = ["nan_where"]
+__all__ = ["nan_where", "next_power_of_two", "on_host"]
+
+
+def next_power_of_two(n):
+    """The smallest power of two `>= n` (a buffer size)."""
+    return 1 << (int(n) - 1).bit_length()
+
+
+def on_host(a):
+    """A concrete array as NumPy (slicing it then compiles nothing; an eager slice of
+    a jax array compiles a small program per shape); a traced one as it is."""
+    return a if isinstance(a, jax.core.Tracer) else np.asarray(a)
 
 
 def nan_where(ok, tree):

@@ -10,7 +10,7 @@ from ._cache import cached
 from ._config import entry_point
 from ._gait import as_guess, canonical_model, horizontal_speed
 from ._hybrid import Integrator, StepRecord, step
-from ._misc import nan_where
+from ._misc import nan_where, next_power_of_two, on_host
 from ._results import RESULTS, first_failure
 
 __all__ = ["Simulation", "simulate", "to_world"]
@@ -82,15 +82,11 @@ def _pad3(a):
 MIN_SAMPLES, MIN_CELLS = 64, 64 * 64
 
 
-def _pow2(n):
-    return 1 << (int(n) - 1).bit_length()
-
-
 def simulate_capacity(steps, samples):
     """`(step buffer, sample buffer)` of a simulation of `steps` steps sampled
     `samples` times a phase."""
-    s = max(MIN_SAMPLES, _pow2(samples))
-    return max(_pow2(steps), max(1, MIN_CELLS // s)), s
+    s = max(MIN_SAMPLES, next_power_of_two(samples))
+    return max(next_power_of_two(steps), max(1, MIN_CELLS // s)), s
 
 
 @cached("simulate")
@@ -172,10 +168,7 @@ def _trim(sim, steps, samples):
     """The simulation without its buffers' padding: `steps` steps, `samples` samples."""
 
     def cut(a, dense):
-        # Concrete buffers are cut on the host (an eager slice of each array
-        # would compile a small program per shape: ~1 s in a new process).
-        if not isinstance(a, jax.core.Tracer):
-            a = np.asarray(a)
+        a = on_host(a)  # (eager slices of all of them: ~1 s in a new process)
         return a[:steps, :, :samples] if dense else a[:steps]
 
     dense = (sim.t, sim.q, sim.qd, sim.points)

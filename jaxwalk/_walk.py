@@ -15,7 +15,7 @@ from ._cache import cached
 from ._config import entry_point
 from ._gait import as_guess, canonical_model, horizontal_speed
 from ._hybrid import WALKING, Integrator, step
-from ._misc import nan_where
+from ._misc import nan_where, next_power_of_two, on_host
 from ._models._abstract import AbstractWalker
 from ._results import RESULTS
 
@@ -202,7 +202,7 @@ MIN_CAPACITY = 64
 def walk_capacity(steps):
     """The step buffer of a walk of `steps` steps: `MIN_CAPACITY` or the next power
     of two above it."""
-    return max(MIN_CAPACITY, 1 << (int(steps) - 1).bit_length())
+    return max(MIN_CAPACITY, next_power_of_two(steps))
 
 
 def _walk_one(
@@ -478,11 +478,7 @@ def _walk_result(out, steps, transient, tol):
     out = dict(out)
     for name in _PER_STEP:
         if name in out:
-            a = out[name]
-            # Concrete buffers are cut on the host (an eager slice compiles a small
-            # program per shape).
-            if not isinstance(a, jax.core.Tracer):
-                a = np.asarray(a)
+            a = on_host(out[name])
             out[name] = a[..., :steps, :] if name == "sections" else a[..., :steps]
     if "stretch" in out:
         lam, band = lyapunov_exponent(out["stretch"], transient)
