@@ -6,6 +6,7 @@ import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 import optimistix as optx
 
 from ._mechanics import (
@@ -15,6 +16,7 @@ from ._mechanics import (
     impact,
     kinetic_energy,
 )
+from ._misc import as_field
 from ._results import RESULTS
 
 __all__ = [
@@ -43,6 +45,14 @@ def _as_solver(solver):
     return solver
 
 
+_POSITIVE = {
+    "rtol": "a positive relative tolerance (e.g. 1e-11)",
+    "atol": "a positive absolute tolerance (e.g. 1e-11)",
+    "time_bound": "a positive number of time units sqrt(L/g) (e.g. 20.0)",
+    "event_tol": "a positive tolerance of the event root find (e.g. 1e-13)",
+}
+
+
 class Integrator(eqx.Module):
     """Options of the continuous-phase integration.
 
@@ -63,6 +73,11 @@ class Integrator(eqx.Module):
       walker may roll (the foot arc is ± this angle about the leg's axis). A step
       beyond it is `RESULTS.lies_down`. Default 1.2 rad (69°): see docs/model.md
       ("Plausible gaits") for why; `jnp.pi / 2` turns the check off.
+
+    `rtol`, `atol`, `time_bound`, `event_tol` and `max_contact_angle` are stored as
+    float64 NumPy scalars: they are arguments of the compiled programs, so changing
+    one does not compile anything again (`solver`, `stepsize_controller`,
+    `max_steps` and the two options below are part of the program).
     - `swing_foot_arc`: the swing foot whose mid-swing clearance is measured
       (`StepRecord.swing_clearance`): the arc `± swing_foot_arc` (rad) of the foot
       circle about the shank's axis. `None` (default): the angle this foot had
@@ -81,19 +96,33 @@ class Integrator(eqx.Module):
     solver: diffrax.AbstractSolver = eqx.field(
         static=True, default=diffrax.Dopri8(), converter=_as_solver
     )
-    rtol: float = eqx.field(static=True, default=1e-11)
-    atol: float = eqx.field(static=True, default=1e-11)
+    rtol: float = eqx.field(converter=as_field, default=1e-11)
+    atol: float = eqx.field(converter=as_field, default=1e-11)
     stepsize_controller: diffrax.AbstractStepSizeController | None = eqx.field(
         static=True, default=None
     )
     max_steps: int = eqx.field(static=True, default=1024)
-    time_bound: float = eqx.field(static=True, default=20.0)
-    event_tol: float = eqx.field(static=True, default=1e-13)
-    max_contact_angle: float = eqx.field(static=True, default=1.2)
+    time_bound: float = eqx.field(converter=as_field, default=20.0)
+    event_tol: float = eqx.field(converter=as_field, default=1e-13)
+    max_contact_angle: float = eqx.field(converter=as_field, default=1.2)
     swing_foot_arc: float | None = eqx.field(static=True, default=None)
     min_swing_clearance: float | None = eqx.field(static=True, default=None)
 
     def __check_init__(self):
+        for name, what in _POSITIVE.items():
+            value = getattr(self, name)
+            if isinstance(value, np.ndarray) and not (
+                value.shape == () and 0 < value < float("inf")
+            ):
+                raise ValueError(f"{name} must be {what}, got {value.tolist()!r}")
+        angle = self.max_contact_angle
+        if isinstance(angle, np.ndarray) and not (
+            angle.shape == () and 0 < angle <= np.pi / 2
+        ):
+            raise ValueError(
+                f"max_contact_angle must be an angle in (0, pi/2] rad (pi/2 turns the "
+                f"check off), got {angle.tolist()!r}"
+            )
         arc = self.swing_foot_arc
         if arc is not None and not (
             isinstance(arc, int | float) and 0 <= arc <= jnp.pi / 2

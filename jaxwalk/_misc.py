@@ -5,7 +5,20 @@ import jax.numpy as jnp
 import jax.tree_util as jtu
 import numpy as np
 
-__all__ = ["nan_where", "next_power_of_two", "on_host"]
+__all__ = ["as_field", "nan_where", "next_power_of_two", "on_host"]
+
+
+def as_field(x):
+    """Converter for numeric fields (a walker's, an `Integrator`'s): concrete numbers
+    become float64 NumPy scalars.
+
+    NumPy float64 keeps full precision whatever the JAX x64 setting, and (unlike a
+    Python float) is traced by `eqx.filter_jit`, so changing a value never recompiles.
+    Traced values (inside `jit`/`vmap`/`grad`) pass through unchanged.
+    """
+    if isinstance(x, jax.Array | jax.core.Tracer):
+        return x
+    return np.asarray(x, dtype=np.float64)
 
 
 def next_power_of_two(n):

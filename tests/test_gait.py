@@ -124,8 +124,21 @@ def test_solvers_are_objects(garcia_gait, integrator, root_finder):
     )
 
 
-def test_bad_solver_is_refused_with_a_message():
+def test_bad_integrator_options_are_refused_with_a_message():
     with pytest.raises(ValueError, match="unknown solver 'rk4'"):
         jw.Integrator(solver="rk4")
     with pytest.raises(TypeError, match="must be a diffrax solver"):
         jw.Integrator(solver=optx.Newton(rtol=1e-8, atol=1e-8))
+    for bad, message in [
+        (dict(rtol=0.0), "rtol must be a positive relative tolerance"),
+        (dict(atol=-1e-9), "atol must be a positive absolute tolerance"),
+        (dict(event_tol=float("nan")), "event_tol must be a positive tolerance"),
+        (dict(time_bound=float("inf")), "time_bound must be a positive number"),
+        (dict(rtol=[1e-9, 1e-9]), "rtol must be a positive"),
+        (
+            dict(max_contact_angle=2.0),
+            r"max_contact_angle must be an angle in \(0, pi/2\]",
+        ),
+    ]:
+        with pytest.raises(ValueError, match=message):
+            jw.Integrator(**bad)

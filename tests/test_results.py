@@ -48,8 +48,15 @@ def test_newton_failure_code():
 def test_energy_imbalance_flags_a_too_loose_integrator():
     # At rtol = atol = 1e-5 Newton still converges on the (inaccurate) stride map,
     # but the energy balance is off by ~2e-5 > 1e-6: not reported as a gait.
+    # The tolerances are arguments of the gait program: the loose solve runs the
+    # program the default integrator compiled (or loaded), and compiles nothing.
+    from jaxwalk import _cache
+
+    assert jw.find_gait(SIMPLEST).ok
+    before = dict(_cache.COUNTS)
     loose = jw.Integrator(rtol=1e-5, atol=1e-5)
     gait = jw.find_gait(SIMPLEST, integrator=loose, throw=False)
+    assert _cache.COUNTS == before
     assert gait.result == R.energy_imbalance
     assert abs(float(gait.energy_error)) > 1e-6
 

@@ -177,9 +177,14 @@ def test_walker_lying_down_is_not_a_gait():
     g = jw.find_gait(LYING, throw=False)
     assert g.result == jw.RESULTS.lies_down
     assert np.isnan(float(g.speed))
-    # With the limit lifted, the fixed point is there, at the leg's 89.7°.
+    # With the limit lifted, the fixed point is there, at the leg's 89.7°. (The
+    # limit is an argument of the gait program: nothing is compiled again.)
+    from jaxwalk import _cache
+
+    before = dict(_cache.COUNTS)
     lax = jw.Integrator(max_contact_angle=np.pi / 2)
     g = jw.find_gait(LYING, integrator=lax)
+    assert _cache.COUNTS == before
     assert 1.5 < float(g.foot_arc) < np.pi / 2
     assert float(g.speed) > 2.3  # 2.385 m/s from a 0.70 m leg
     # The reported arc and lowest hip are the geometry of that state: the stance

@@ -30,24 +30,12 @@ import abc
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import numpy as np
 
+from .._misc import as_field
 from ._guards import ARM_ANGLE
 from ._validate import check_concrete
 
 __all__ = ["AbstractWalker", "as_field", "up", "rolling_center"]
-
-
-def as_field(x):
-    """Converter for physical fields: concrete numbers become float64 NumPy scalars.
-
-    NumPy float64 keeps full precision whatever the JAX x64 setting, and (unlike a
-    Python float) is traced by `eqx.filter_jit`, so changing a value never recompiles.
-    Traced values (inside `jit`/`vmap`/`grad`) pass through unchanged.
-    """
-    if isinstance(x, jax.Array | jax.core.Tracer):
-        return x
-    return np.asarray(x, dtype=np.float64)
 
 
 def segment_changes(model, prefix, length):
