@@ -1,5 +1,7 @@
 """Periodic gaits: Newton on the stride map, Floquet multipliers, physical checks."""
 
+from typing import NamedTuple
+
 import equinox as eqx
 import jax
 import jax.flatten_util
@@ -59,6 +61,7 @@ STRATEGY_NAMES = (
     "homotopy from the anchor walker",
     "Newton from a walk of the released walker",
     "the period-k attractor of a walk",
+    "deflated Newton from beside the root Newton converged to",
 )
 
 
@@ -340,26 +343,54 @@ def _stride_ended(result):
     return ended
 
 
+class Retry(NamedTuple):
+    """One retry from the guess (`RETRIES`)."""
+
+    #: Deflation power `p` (0: none).
+    power: float = 0.0
+    #: Start from the previous attempt's end (else from the guess).
+    chained: bool = False
+    #: Initial trust radius (relative; `DampedNewton.initial_radius`).
+    radius: float = 100.0
+    #: The trust region in MINPACK's variable scaling (`DampedNewton.scaled`).
+    scaled: bool = False
+    #: `±(k + 1)`: start at the root with its coordinate `k` moved by
+    #: `± BESIDE (1 + |root_k|)` (0: not beside the root).
+    beside: int = 0
+
+
 #: When Newton from the guess converges to a root of `P^k(x) - x` that is not a
-#: gait (it breaks a physical check, or lies down), these attempts follow, each
-#: `(deflation power p, start from the previous attempt's end, initial trust
-#: radius)`. Deflation (Farrell, Birkisson & Funke 2015): Newton on `M(x) (P^k(x) -
-#: x)`, `M = 1 + 1/d^p`, `d` the relative distance to that root, which repels it.
-#: Each deflated solve may end near a gait without converging: plain Newton
-#: restarts from its end. The sequence: p = 2, p = 1 and its restart, with the
-#: default trust region (initial radius 100, relative); then p = 1, and p = 2 with
-#: its restart, in a small one (radius 0.1: the steps follow the Newton direction
-#: less far, so the solve keeps nearer the guess). On benchmarks/find_rate.py
-#: (seed 1) these reach gaits that plain Newton from the same start misses (draws
-#: 179; 364; 83; 496, in that order) and SciPy's hybr finds.
+#: gait (it breaks a physical check, or lies down), these attempts follow.
+#: Deflation (Farrell, Birkisson & Funke 2015): Newton on `M(x) (P^k(x) - x)`,
+#: `M = 1 + 1/d^p`, `d` the relative distance to that root, which repels it. Each
+#: deflated solve may end near a gait without converging: plain Newton restarts
+#: from its end. The sequence: p = 2, p = 1 and its restart, with the default trust
+#: region (initial radius 100, relative); then p = 1, and p = 2 with its restart,
+#: in a small one (radius 0.1: the steps follow the Newton direction less far, so
+#: the solve keeps nearer the guess); then p = 2 in a small scaled region and a
+#: restart from its end; then p = 2 from just beside the root, below it in q1 and
+#: in q̇1 (the repelled solve then sets off from the root itself, on that side;
+#: rejecting non-physical strides instead kept the solve stuck at the boundary of
+#: the physical region on all 8 seed-2 misses). On benchmarks/find_rate.py the
+#: first six reach gaits that plain Newton from the same start misses (seed 1,
+#: draws 179; 364; 83; 496, in that order) and SciPy's hybr finds; the last four
+#: (chosen on seed 2's misses: draws 253, 356; 215, 216, 342, 369, 435) reach
+#: gaits of the walker that SciPy's hybr, or jaxwalk from another start, finds.
 RETRIES = (
-    (2.0, False, 100.0),
-    (1.0, False, 100.0),
-    (0.0, True, 100.0),
-    (1.0, False, 0.1),
-    (2.0, False, 0.1),
-    (0.0, True, 0.1),
+    Retry(power=2.0),
+    Retry(power=1.0),
+    Retry(chained=True),
+    Retry(power=1.0, radius=0.1),
+    Retry(power=2.0, radius=0.1),
+    Retry(chained=True, radius=0.1),
+    Retry(power=2.0, radius=0.1, scaled=True),
+    Retry(chained=True),
+    Retry(power=2.0, beside=-1),
+    Retry(power=2.0, beside=-2),
 )
+#: How far beside its root a retry starts (relative; `RETRIES`): well outside the
+#: root's noise (~1e-10), close enough that the deflated solve starts on its side.
+BESIDE = 1e-6
 _TINY_DISTANCE = 1e-150
 #: The deflation of an attempt that deflates nothing: `M = 1` exactly.
 NO_DEFLATION = (np.zeros(3), 1.0, False)
@@ -386,6 +417,7 @@ def newton(
     root_finder=None,
     deflate=None,
     radius=100.0,
+    scaled=False,
 ):
     """Solve `P^k(x) = x` from `x0`: `(x, ∂P/∂x, (P^k(x), records), result)`, all at
     the returned `x`, with `result` an optimistix result.
@@ -396,7 +428,8 @@ def newton(
     costs one more evaluation (with the Jacobian) at its solution. `deflate`:
     `(root, power, on)` deflates the residual away from `root` (`RETRIES`);
     `∂P/∂x` is that of the stride map whatever the deflation. `radius`: the
-    default solver's initial trust radius. Not differentiable
+    default solver's initial trust radius, `scaled` its variable scaling
+    (`DampedNewton`). Not differentiable
     itself: `gait_point` gives the fixed point its derivative.
     """
     deflate = NO_DEFLATION if deflate is None else deflate
@@ -415,7 +448,7 @@ def newton(
         return r * _deflation(x, deflate_), (xk, records)
 
     if root_finder is None:
-        solver = DampedNewton(rtol=tol, atol=tol, initial_radius=radius)
+        solver = DampedNewton(rtol=tol, atol=tol, initial_radius=radius, scaled=scaled)
     else:
         solver = root_finder
     sol = optx.root_find(
@@ -471,6 +504,9 @@ def as_plan(strategy):
 HOMOTOPY_STAGES = 4
 #: `Gait.strategy` codes of the compiled attempts (`STRATEGY_NAMES`).
 FROM_GUESS, DEFLATED, CAUTIOUS, HOMOTOPY = 0, 1, 2, 3
+#: ... and of the retries that start beside the root (`RETRIES`; after the walk
+#: fallback's codes 4 and 5, `_find.FROM_WALK`).
+BESIDE_ROOT = 6
 
 
 def _lerp(a, b, s):
@@ -504,10 +540,10 @@ def find_fixed_point(
     direct = plan[0] | ~homotopy
     n_retry = len(RETRIES)
     # Per attempt index 0 .. n_retry (0: the first attempt; beyond: the homotopy).
-    table = ((0.0, False, 100.0), *RETRIES)  # attempt 0, then the retries
-    power = jnp.asarray([a[0] for a in table])
-    chained = jnp.asarray([a[1] for a in table])
-    radius = jnp.asarray([a[2] for a in table])
+    table = (Retry(), *RETRIES)  # attempt 0 (plain Newton), then the retries
+    power, chained, radius, scaled, beside = (
+        jnp.asarray(c) for c in zip(*table, strict=True)
+    )
     h0 = 1 + n_retry  # attempt index of the homotopy's first stage
     last = h0 + HOMOTOPY_STAGES if has_anchor else n_retry
     first = jnp.where(direct, 0, h0)
@@ -526,8 +562,9 @@ def find_fixed_point(
         j = jnp.minimum(i, n_retry)
         deflate = (root, power[j], (i < h0) & (power[j] > 0))
         r = jnp.where(i < h0, radius[j], radius[0])
+        d = (i < h0) & scaled[j]
         return newton(
-            m, start, period, tol, max_steps, integrator, root_finder, deflate, r
+            m, start, period, tol, max_steps, integrator, root_finder, deflate, r, d
         )
 
     def verified(out):
@@ -546,9 +583,14 @@ def find_fixed_point(
     def body(carry):
         i, start, root, best, first_out, found, stop, strides, used = carry
         j = jnp.minimum(i, n_retry)
+        kick = jnp.where(
+            jnp.arange(x0.shape[0]) == jnp.abs(beside[j]) - 1,
+            jnp.sign(beside[j]) * BESIDE * (1.0 + jnp.abs(root)),
+            0.0,
+        )
         start = jnp.where(
             i < h0,
-            jnp.where(chained[j], start, x0),
+            jnp.where(chained[j], start, jnp.where(beside[j] != 0, root + kick, x0)),
             jnp.where(i == h0, anchor_x, start),
         )
         out = attempt(i, start, root)
@@ -563,7 +605,11 @@ def find_fixed_point(
             jnp.where(
                 in_homotopy,
                 HOMOTOPY,
-                jnp.where(radius[j] < radius[0], CAUTIOUS, DEFLATED),
+                jnp.where(
+                    beside[j] != 0,
+                    BESIDE_ROOT,
+                    jnp.where(radius[j] < radius[0], CAUTIOUS, DEFLATED),
+                ),
             ),
         )
         used = jnp.where(ok, code, used)

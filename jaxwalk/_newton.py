@@ -49,7 +49,8 @@ class _State(eqx.Module):
     newton: jax.Array  # full Newton step from `y`
     trial: jax.Array  # next point to evaluate
     predicted: jax.Array  # decrease of |f|² the linear model predicts at `trial`
-    radius: jax.Array  # trust-region radius (2-norm of the step)
+    radius: jax.Array  # trust-region radius (2-norm of the scaled step)
+    diag: jax.Array  # variable scaling (MINPACK's `diag`): ones when unscaled
     first: jax.Array
     done: jax.Array
     result: optx.RESULTS
@@ -99,6 +100,10 @@ class DampedNewton(optx.AbstractRootFinder):
       The default 100 lets plain Newton run unhindered where it converges.
     - `min_radius`: give up (`RESULTS.nonlinear_divergence`) when the region has
       shrunk below this (relative to `1 + |y|`).
+    - `scaled`: measure steps in MINPACK's variable scaling (`hybrj`'s mode 1):
+      `|D p|`, `D` the largest column norms of the Jacobian met so far, so the
+      region is an ellipsoid stretched along the coordinates the residual is least
+      sensitive to (a boolean; may be traced). Off (default): the 2-norm, `D = 1`.
 
     The final `Solution.aux` is the auxiliary output at `Solution.value`, and
     `Solution.stats` holds `"jacobian"` (there) and `"rejected"` (rejected trial
@@ -110,6 +115,7 @@ class DampedNewton(optx.AbstractRootFinder):
     norm: Any = optx.max_norm
     initial_radius: float = 100.0
     min_radius: float = 1e-9
+    scaled: bool = False
 
     def init(self, fn, y, args, options, f_struct, aux_struct, tags):
         if jnp.ndim(y) != 1:
@@ -127,6 +133,7 @@ class DampedNewton(optx.AbstractRootFinder):
             trial=y,
             predicted=jnp.asarray(1.0, y.dtype),
             radius=self.initial_radius * (1.0 + jnp.sqrt(_sq(y))),
+            diag=jnp.ones_like(y),
             first=jnp.asarray(True),
             done=jnp.asarray(False),
             result=optx.RESULTS.successful,
@@ -143,19 +150,16 @@ class DampedNewton(optx.AbstractRootFinder):
         actual = _sq(state.f) - _sq(f)
         ratio = actual / jnp.maximum(state.predicted, jnp.finfo(f.dtype).tiny)
         accept = state.first | (finite & (ratio > _ARMIJO))
-        # Trust-region update (Nocedal & Wright, Algorithm 4.1).
-        length = jnp.sqrt(_sq(state.trial - state.y))
+        # Trust-region update (Nocedal & Wright, Algorithm 4.1), the step measured
+        # in the scaling it was taken in.
+        length = jnp.sqrt(_sq(state.diag * (state.trial - state.y)))
         radius = jnp.where(
-            state.first,
-            state.radius,
+            ~accept | (ratio < 0.25),
+            0.25 * jnp.minimum(length, state.radius),
             jnp.where(
-                ~accept | (ratio < 0.25),
-                0.25 * jnp.minimum(length, state.radius),
-                jnp.where(
-                    (ratio > 0.75) & (length >= 0.99 * state.radius),
-                    2.0 * state.radius,
-                    state.radius,
-                ),
+                (ratio > 0.75) & (length >= 0.99 * state.radius),
+                2.0 * state.radius,
+                state.radius,
             ),
         )
 
@@ -167,8 +171,24 @@ class DampedNewton(optx.AbstractRootFinder):
         y_acc, f_acc, jac_acc, aux_acc = pick(
             (state.trial, f, jac, aux), (state.y, state.f, state.jac, state.aux)
         )
+        # The scaling: the largest column norms of the accepted Jacobians so far
+        # (a zero or non-finite column scales by 1); ones when unscaled.
+        cols = jnp.sqrt(jnp.sum(jac_acc * jac_acc, axis=0))
+        cols = jnp.where(jnp.isfinite(cols) & (cols > 0), cols, 1.0)
+        diag = jnp.where(
+            self.scaled,
+            jnp.where(state.first, cols, jnp.maximum(state.diag, cols)),
+            state.diag,
+        )
+        # The first region: `initial_radius` relative to `1 + |D y0|`.
+        radius = jnp.where(
+            state.first,
+            self.initial_radius * (1.0 + jnp.sqrt(_sq(diag * state.y))),
+            radius,
+        )
         newton = jnp.where(accept, -jnp.linalg.solve(jac_acc, f_acc), state.newton)
-        step = _dogleg(jac_acc, f_acc, newton, radius)
+        # The dogleg in the scaled variables `D p`.
+        step = _dogleg(jac_acc / diag, f_acc, newton * diag, radius) / diag
         predicted = _sq(f_acc) - _sq(f_acc + jac_acc @ step)
         scale = self.atol + self.rtol * jnp.abs(y_acc)
         size = self.norm(newton / scale)
@@ -177,7 +197,7 @@ class DampedNewton(optx.AbstractRootFinder):
         # rejected trial from a point whose Newton step is below 100 tolerances
         # ends the solve there (the caller's verification has the final word).
         converged = (accept & finite & (size < 1)) | (~accept & (size < _NOISE))
-        stalled = radius < self.min_radius * (1.0 + jnp.sqrt(_sq(y_acc)))
+        stalled = radius < self.min_radius * (1.0 + jnp.sqrt(_sq(diag * y_acc)))
         result = optx.RESULTS.where(
             stalled & ~converged, optx.RESULTS.nonlinear_divergence, state.result
         )
@@ -190,6 +210,7 @@ class DampedNewton(optx.AbstractRootFinder):
             trial=y_acc + step,
             predicted=predicted,
             radius=radius,
+            diag=diag,
             first=jnp.asarray(False),
             done=converged | stalled,
             result=result,

@@ -17,18 +17,27 @@ import jaxwalk as jw
 from jaxwalk import _cache
 from jaxwalk._gait import prepare, solve_gait
 
-#: A child process: find the simplest walker's gait, print its speed and what the
-#: cache did (loads from disk, compiles).
+#: A child process: a small stored program whose trace takes `SLOW` seconds (the
+#: compile a second process that misses at once must wait for), its last value
+#: printed with what the cache did (loads from disk, compiles). (The cache is the
+#: same for every program: the gait program's store and load across processes
+#: are tested by tests/test_cli.py, its numbers below.)
 CHILD = textwrap.dedent(
     """
-    import jax
-    jax.config.update("jax_enable_x64", True)
-    import jaxwalk as jw
+    import sys, time
+    import jax.numpy as jnp
     from jaxwalk import _cache
-    g = jw.find_gait(jw.SimplestWalker(0.009))
-    print(repr(float(g.speed)), _cache.COUNTS["loaded"], _cache.COUNTS["compiled"])
+
+    @_cache.cached("probe")
+    def probe(x):
+        time.sleep(float(sys.argv[1]))  # runs while the program is traced
+        return jnp.cumsum(jnp.sin(x)) * 2.0
+
+    out = probe(jnp.arange(8.0))
+    print(repr(float(out[-1])), _cache.COUNTS["loaded"], _cache.COUNTS["compiled"])
     """
 )
+SLOW = 3.0
 
 
 def _child(folder, n=1):
@@ -36,7 +45,7 @@ def _child(folder, n=1):
     env.pop("EQX_ON_ERROR", None)
     procs = [
         subprocess.Popen(
-            [sys.executable, "-c", CHILD],
+            [sys.executable, "-c", CHILD, str(SLOW)],
             env=env,
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
@@ -71,7 +80,7 @@ def test_processes_share_programs_and_rebuild_corrupt_entries(tmp_path):
     outs = _child(tmp_path, n=2)
     assert outs[0][0] == outs[1][0]
     assert sorted(o[1:] for o in outs) == [(0, 1), (1, 0)]
-    (entry,) = programs.glob("gait-*.jwx")
+    (entry,) = programs.glob("probe-*.jwx")
     assert not list(programs.glob(".tmp-*")) and not list(programs.glob("*.lock"))
     (again,) = _child(tmp_path)
     assert again == (outs[0][0], 1, 0)  # a later process loads, no compile
@@ -82,7 +91,7 @@ def test_processes_share_programs_and_rebuild_corrupt_entries(tmp_path):
     lock.write_text(f"{platform.node()} {_dead_pid()}")
     (rebuilt,) = _child(tmp_path)
     assert rebuilt == (outs[0][0], 0, 1)
-    assert entry.stat().st_size > 1000 and not lock.exists()
+    assert entry.stat().st_size > 100 and not lock.exists()
     (last,) = _child(tmp_path)
     assert last[1:] == (1, 0)  # the rebuilt entry is a good one
 

@@ -1,5 +1,6 @@
 """find_gait: summaries, period-k gaits, several gaits, result codes and errors."""
 
+import os
 import subprocess
 import sys
 
@@ -93,7 +94,13 @@ def test_readme_one_liner_prints_a_gait_without_enabling_x64():
         capture_output=True,
         text=True,
         timeout=600,
-        env={"JAX_PLATFORMS": "cpu", "PATH": ""},
+        # A bare environment, but the session's program store (the program is the
+        # one the in-process tests of this walker use).
+        env={
+            "JAX_PLATFORMS": "cpu",
+            "PATH": "",
+            "JAXWALK_CACHE_DIR": os.environ["JAXWALK_CACHE_DIR"],
+        },
     )
     assert out.returncode == 0, out.stderr
     assert "verified" in out.stdout and "spectral radius" in out.stdout

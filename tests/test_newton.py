@@ -82,3 +82,38 @@ def test_no_root_is_a_failure_code_not_nan():
     ok = np.asarray(sols.result == optx.RESULTS.successful)
     assert not ok[0] and ok[1]
     assert abs(float(sols.value[1, 0]) - 1.0) < 1e-9
+
+
+def test_scaled_trust_region_does_not_see_the_units():
+    # MINPACK's variable scaling (`scaled=True`): the region is measured in `|D p|`,
+    # `D` the Jacobian's column norms, so stretching a coordinate by 1000 (metres to
+    # millimetres) changes nothing but the units of the iterates. In the plain
+    # 2-norm the stretched problem is another problem: more steps and rejections.
+    def unit(y, args):
+        return jnp.arctan(y) + 0.05 * jnp.arctan(y[::-1]), None
+
+    stretch = jnp.asarray([1.0, 1000.0])
+
+    def stretched(y, args):
+        return unit(y / stretch, args)
+
+    def solve(fn, y0, scaled):
+        solver = jw.DampedNewton(rtol=1e-12, atol=1e-12, scaled=scaled)
+        return _solve(fn, y0, solver)
+
+    with jax.enable_x64(True):
+        runs = {
+            scaled: (
+                solve(unit, [4.0, 3.0], scaled),
+                solve(stretched, [4.0, 3e3], scaled),
+            )
+            for scaled in (False, True)
+        }
+    for a, b in runs.values():
+        assert a.result == b.result == optx.RESULTS.successful
+        assert np.max(np.abs(np.asarray(b.value / stretch))) < 1e-12
+    a, b = runs[True]
+    assert int(a.stats["num_steps"]) == int(b.stats["num_steps"])
+    assert int(a.stats["rejected"]) == int(b.stats["rejected"]) > 0
+    a, b = runs[False]
+    assert int(b.stats["num_steps"]) > int(a.stats["num_steps"])

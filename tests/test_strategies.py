@@ -95,10 +95,10 @@ def test_deflation_rescues_a_walker_whose_newton_finds_a_non_gait():
     )
 
 
-#: Draws 83 and 496 of benchmarks/find_rate.py (seed 1): plain Newton converges to
-#: a root that is not a gait; the deflated solves in the small trust region (83:
-#: p = 1; 496: p = 2 and the restart from its end) reach SciPy's gait (hybr from
-#: the same start).
+#: Draws 83 and 496 of benchmarks/find_rate.py (seed 1), and two of seed 2: plain
+#: Newton converges to a root that is not a gait; the deflated solves in the small
+#: trust region (83: p = 1; 496: p = 2 and the restart from its end) or from
+#: beside the root reach SciPy's gait (hybr from the same start).
 RETRIED = {
     83: (
         dict(
@@ -136,10 +136,51 @@ RETRIED = {
         [1.1439198331763107, -5.521001051778368, 2.857199022466169],
         2,
     ),
+    # Seed 2, draw 356: the deflated solve in the small *scaled* trust region
+    # (MINPACK's variable scaling) ends near SciPy's gait; the restart from its end
+    # converges there (code 1, a restart from the guess's retries).
+    "s2-356": (
+        dict(
+            thigh_mass=6.8698401012324055,
+            thigh_length=0.3670439252002887,
+            thigh_com=0.15838982143202576,
+            thigh_inertia=0.12982578215025622,
+            shank_mass=2.864355417848657,
+            shank_length=0.30969311912404696,
+            shank_com=0.17625570901598867,
+            shank_inertia=0.01564558072902673,
+            hip_mass=3.5164783962381962,
+            foot_radius=0.33427397644728457,
+            slope=0.2161509498127834,
+        ),
+        [0.8069214948866991, -2.754280573059734, 1.745543497045781],
+        [0.9541763696461186, -3.4529385707021287, 0.5081620702286023],
+        1,
+    ),
+    # Seed 2, draw 435: every retry from the guess fails; deflated Newton started
+    # just beside the non-gait root (below it in q1) reaches SciPy's gait (code 6).
+    "s2-435": (
+        dict(
+            thigh_mass=7.5099903587989525,
+            thigh_length=0.5250651186238771,
+            thigh_com=0.21295322795354435,
+            thigh_inertia=0.1323956053409921,
+            shank_mass=2.923639715040909,
+            shank_length=0.36492743839971714,
+            shank_com=0.17146122212770573,
+            shank_inertia=0.016716265443628687,
+            hip_mass=1.3176781852653279,
+            foot_radius=0.3916115827605183,
+            slope=0.1660813857857678,
+        ),
+        [0.5854139107044165, -2.098990009330952, 0.9604825744536364],
+        [0.7155425310013754, -2.5694244147502925, 0.05651645922300857],
+        6,
+    ),
 }
 
 
-@pytest.mark.parametrize("draw", sorted(RETRIED))
+@pytest.mark.parametrize("draw", list(RETRIED))
 def test_retries_from_the_guess_reach_scipys_gait(draw):
     fields, start, scipy_state, code = RETRIED[draw]
     model = jw.KneedWalker(**fields)

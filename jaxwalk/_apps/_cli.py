@@ -229,10 +229,7 @@ def _cmd_sensitivity(args, model):
     rows = [{"field": f, "derivative": d, "elasticity": e} for f, d, e in sens.table()]
     data = {"output": args.output, "value": float(sens.value), "rows": rows}
     _write_out(args, {"model": jw.model_to_dict(model), **data})
-    if args.json:
-        print(json.dumps(data, indent=2))
-    else:
-        print(sens)
+    _print(args, data, sens)
     return 0
 
 
@@ -425,10 +422,7 @@ def _cmd_walk(args, model):
                 }
             ),
         )
-    if args.json:
-        print(json.dumps(data, indent=2))
-    else:
-        print(w if attractor == w.kind() else f"{w}\n  attractor: {attractor}")
+    _print(args, data, w if attractor == w.kind() else f"{w}\n  attractor: {attractor}")
     return 1 if bool(w.fell) else 0
 
 
@@ -479,11 +473,13 @@ def _cmd_bifurcation(args, model):
                 }
             ),
         )
-    if args.json:
-        print(json.dumps(data, indent=2))
-    else:
-        print(b)
+    _print(args, data, b)
     return 0
+
+
+def _print(args, data, text):
+    """The command's answer: `data` as JSON with `--json`, else `text`."""
+    print(json.dumps(data, indent=2) if args.json else text)
 
 
 def _save_plot(args, draw):
@@ -856,35 +852,35 @@ def _parser():
     )
     common.add_argument("--force", action="store_true", help="overwrite --out FILE")
     sub = p.add_subparsers(dest="command", required=True)
-    sub.add_parser(
-        "gait",
-        epilog="example: jaxwalk gait --set foot_radius=0.3 --json",
-        parents=[common],
-        help="find a periodic gait",
-    )
-    s = sub.add_parser(
+
+    def command(name, help, example, shared=True):
+        # A subcommand: its one-line help, an example, the shared options.
+        return sub.add_parser(
+            name,
+            help=help,
+            epilog=f"example: jaxwalk {example}",
+            parents=[common] if shared else [],
+        )
+
+    command("gait", "find a periodic gait", "gait --set foot_radius=0.3 --json")
+    s = command(
         "sensitivity",
-        epilog="example: jaxwalk sensitivity --output spectral_radius --body 1.70,60,female",
-        parents=[common],
-        help="d output / d field",
+        "d output / d field",
+        "sensitivity --output spectral_radius --body 1.70,60,female",
     )
     s.add_argument(
         "--output",
         default="speed",
         choices=tuple(OUTPUTS),
     )
-    w = sub.add_parser(
-        "simulate",
-        epilog="example: jaxwalk simulate --steps 4 --out sim.json",
-        parents=[common],
-        help="simulate steps from a state",
+    w = command(
+        "simulate", "simulate steps from a state", "simulate --steps 4 --out sim.json"
     )
     w.add_argument("--steps", type=int, default=10)
-    sw = sub.add_parser(
+    sw = command(
         "sweep",
-        epilog="example: jaxwalk sweep --axis foot_radius=0.30:0.33:4 --axis slope=0.19,0.2 --gradients --csv sweep.csv",
-        parents=[common],
-        help="gaits on a parameter grid",
+        "gaits on a parameter grid",
+        "sweep --axis foot_radius=0.30:0.33:4 --axis slope=0.19,0.2 --gradients --csv sweep.csv",
     )
     sw.add_argument(
         "--axis",
@@ -894,11 +890,10 @@ def _parser():
     )
     sw.add_argument("--gradients", action="store_true", help="exact d speed / d field")
     sw.add_argument("--csv", metavar="FILE", help="write the table as CSV")
-    wk = sub.add_parser(
+    wk = command(
         "walk",
-        epilog="example: jaxwalk walk --steps 6 --animate walk.gif --csv steps.csv",
-        parents=[common],
-        help="walk many steps; classify the attractor",
+        "walk many steps; classify the attractor",
+        "walk --steps 6 --animate walk.gif --csv steps.csv",
     )
     wk.add_argument("--steps", type=int, default=300)
     wk.add_argument("--transient", type=int, default=None)
@@ -913,11 +908,10 @@ def _parser():
         action="store_true",
         help="the largest Lyapunov exponent (tells chaos from quasi-periodic motion)",
     )
-    bf = sub.add_parser(
+    bf = command(
         "bifurcation",
-        epilog="example: jaxwalk bifurcation --values 0.17:0.21:9 --plot bif.png --csv bif.csv",
-        parents=[common],
-        help="attractors along a parameter",
+        "attractors along a parameter",
+        "bifurcation --values 0.17:0.21:9 --plot bif.png --csv bif.csv",
     )
     bf.add_argument("--parameter", default="slope")
     bf.add_argument("--values", required=True, metavar="START:STOP:N")
@@ -925,11 +919,10 @@ def _parser():
     bf.add_argument("--transient", type=int, default=None)
     bf.add_argument("--plot", metavar="FILE.png")
     bf.add_argument("--csv", metavar="FILE", help="write the table as CSV")
-    bd = sub.add_parser(
+    bd = command(
         "boundary",
-        epilog="example: jaxwalk boundary period_doubling --parameters slope,foot_radius --search 0.2 --set slope=0.15 --csv flip.csv",
-        parents=[common],
-        help="follow a stability or constraint boundary in two parameters",
+        "follow a stability or constraint boundary in two parameters",
+        "boundary period_doubling --parameters slope,foot_radius --search 0.2 --set slope=0.15 --csv flip.csv",
     )
     bd.add_argument("kind", choices=tuple(BOUNDARY_KINDS))
     bd.add_argument(
@@ -949,22 +942,20 @@ def _parser():
     bd.add_argument("--max-points", type=int, default=40, help="per direction")
     bd.add_argument("--plot", metavar="FILE.png")
     bd.add_argument("--csv", metavar="FILE", help="write the curve as CSV")
-    at = sub.add_parser(
+    at = command(
         "atlas",
-        epilog="example: jaxwalk atlas --a slope=0.1:0.24:15 --b foot_radius=0.2:0.45:11 --plot atlas.png",
-        parents=[common],
-        help="where stable gaits exist in a plane of two parameters, and what bounds them",
+        "where stable gaits exist in a plane of two parameters, and what bounds them",
+        "atlas --a slope=0.1:0.24:15 --b foot_radius=0.2:0.45:11 --plot atlas.png",
     )
     at.add_argument("--a", required=True, metavar="NAME=START:STOP:N")
     at.add_argument("--b", required=True, metavar="NAME=START:STOP:N")
     at.add_argument("--max-points", type=int, default=60, help="per curve direction")
     at.add_argument("--plot", metavar="FILE.png")
     at.add_argument("--csv", metavar="FILE", help="write the grid as CSV")
-    ds = sub.add_parser(
+    ds = command(
         "design",
-        epilog="example: jaxwalk design --bound leg_length=0.77:0.87 --bound shank_ratio=0.42:0.46 --bound slope=0.1:0.25 --max-radius 0.9",
-        parents=[common],
-        help="the fastest walker in a box of body measures whose gait is stable",
+        "the fastest walker in a box of body measures whose gait is stable",
+        "design --bound leg_length=0.77:0.87 --bound shank_ratio=0.42:0.46 --bound slope=0.1:0.25 --max-radius 0.9",
     )
     ds.add_argument(
         "--bound",
@@ -985,11 +976,10 @@ def _parser():
         "--start", action="append", metavar="NAME=VALUE", help="the first design"
     )
     ds.add_argument("--max-iterations", type=int, default=60)
-    bs = sub.add_parser(
+    bs = command(
         "basin",
-        epilog="example: jaxwalk basin --set slope=0.15 --n 21 --span 0.5 --samples 256 --plot basin.png",
-        parents=[common],
-        help="where walks released around the gait go: its basin of attraction",
+        "where walks released around the gait go: its basin of attraction",
+        "basin --set slope=0.15 --n 21 --span 0.5 --samples 256 --plot basin.png",
     )
     bs.add_argument(
         "--coordinates",
@@ -1009,20 +999,22 @@ def _parser():
     )
     bs.add_argument("--seed", type=int, default=0)
     bs.add_argument("--plot", metavar="FILE.png")
-    rp = sub.add_parser(
+    rp = command(
         "reproduce",
-        epilog="example: jaxwalk reproduce --out study --points 5",
-        help="the paper's Figs 4-7 study, figures and report",
+        "the paper's Figs 4-7 study, figures and report",
+        "reproduce --out study --points 5",
+        shared=False,
     )
     rp.add_argument("--out", required=True, metavar="DIR")
     rp.add_argument("--points", type=int, default=11)
     rp.add_argument("--steps", type=int, default=300)
     rp.add_argument("--transient", type=int, default=200)
     rp.add_argument("--force", action="store_true", help="overwrite existing files")
-    ch = sub.add_parser(
+    ch = command(
         "cache",
-        epilog="example: jaxwalk cache clear",
-        help="the stored compiled programs: info (default) or clear",
+        "the stored compiled programs: info (default) or clear",
+        "cache clear",
+        shared=False,
     )
     ch.add_argument("action", nargs="?", choices=("info", "clear"), default="info")
     for command in sub.choices.values():
