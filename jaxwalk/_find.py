@@ -229,8 +229,9 @@ def find_gait(
       also rejects failed strides). With another root finder `tol` still sets the
       verification threshold.
     - `strategy`: `"auto"`: Newton from the guess; if it converges to a root
-      that is not a gait, the retries from the guess (`_gait.RETRIES`: deflated
-      Newton, which repels that root, and a small trust region); if still no
+      that is not a gait, the retries (`_gait.RETRIES`: deflated Newton, which
+      repels that root, from the guess in the default, a small and a small
+      scaled trust region, then from just beside the root); if still no
       verified gait, the homotopy from the model class's anchor walker
       (`AbstractWalker.anchor`); if that fails too, the walk fallback: the
       walker released at the guess walks 40 steps, and Newton starts from the

@@ -92,7 +92,8 @@ class Gait(eqx.Module):
       that is not a gait, 2: the same in a small trust region, 3:
       homotopy from the anchor walker, 4: Newton from a walk of the released
       walker (its attractor or closest return), 5: that walk's period-k
-      attractor; see `find_gait`); `strides`: stride maps evaluated by the solve
+      attractor, 6: deflated Newton from just beside that root; see
+      `find_gait`); `strides`: stride maps evaluated by the solve
       (each `P^k` with its Jacobian, and each step walked).
     - `residual`: `max |P^k(x) - x|`. `steps`: the per-step `StepRecord`s, `(k, ...)`.
     - `result`: `RESULTS.successful` for a verified gait; otherwise why not. Float
