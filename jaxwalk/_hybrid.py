@@ -73,11 +73,6 @@ class Integrator(eqx.Module):
       walker may roll (the foot arc is ± this angle about the leg's axis). A step
       beyond it is `RESULTS.lies_down`. Default 1.2 rad (69°): see docs/model.md
       ("Plausible gaits") for why; `jnp.pi / 2` turns the check off.
-
-    `rtol`, `atol`, `time_bound`, `event_tol` and `max_contact_angle` are stored as
-    float64 NumPy scalars: they are arguments of the compiled programs, so changing
-    one does not compile anything again (`solver`, `stepsize_controller`,
-    `max_steps` and the two options below are part of the program).
     - `swing_foot_arc`: the swing foot whose mid-swing clearance is measured
       (`StepRecord.swing_clearance`): the arc `± swing_foot_arc` (rad) of the foot
       circle about the shank's axis. `None` (default): the angle this foot had
@@ -91,6 +86,11 @@ class Integrator(eqx.Module):
       swing foot dips below it is `RESULTS.swing_foot_scuffs` (`0.0`: the foot may
       not pass below the slope; a positive margin for a robot that must clear
       bumps).
+
+    `rtol`, `atol`, `time_bound`, `event_tol` and `max_contact_angle` are stored as
+    float64 NumPy scalars: they are arguments of the compiled programs, so changing
+    one compiles nothing again; `solver`, `stepsize_controller`, `max_steps`,
+    `swing_foot_arc` and `min_swing_clearance` are part of the program.
     """
 
     solver: diffrax.AbstractSolver = eqx.field(

@@ -101,7 +101,7 @@ class DampedNewton(optx.AbstractRootFinder):
     - `min_radius`: give up (`RESULTS.nonlinear_divergence`) when the region has
       shrunk below this (relative to `1 + |y|`).
     - `scaled`: measure steps in MINPACK's variable scaling (`hybrj`'s mode 1):
-      `|D p|`, `D` the largest column norms of the Jacobian met so far, so the
+      `|D p|`, `D` the largest column norms of the accepted Jacobians so far, so the
       region is an ellipsoid stretched along the coordinates the residual is least
       sensitive to (a boolean; may be traced). Off (default): the 2-norm, `D = 1`.
 
