@@ -2,8 +2,9 @@
 stored-program cache lives in a fresh folder for the session, shared through the
 environment with the xdist workers, the subprocess tests and the notebook kernels,
 so a run never reads programs that an earlier run or another checkout left; the
-process that made the folder removes it at the end. (JAX's own persistent compilation cache stays off: with it on, jaxwalk's store
-stands aside, and the store is what tests/test_cache.py tests.)"""
+process that made the folder removes it at the end. (JAX's own persistent
+compilation cache stays off: with it on, jaxwalk's store stands aside, and the
+store is what tests/test_cache.py tests.)"""
 
 import os
 import shutil
