@@ -31,11 +31,10 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from .._misc import as_field
 from ._guards import ARM_ANGLE
 from ._validate import check_concrete
 
-__all__ = ["AbstractWalker", "as_field", "up", "rolling_center"]
+__all__ = ["AbstractWalker", "up", "rolling_center"]
 
 
 def segment_changes(model, prefix, length):

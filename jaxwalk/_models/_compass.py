@@ -5,7 +5,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._abstract import as_field, rolling_center, segment_changes, up
+from .._misc import as_field
+from ._abstract import rolling_center, segment_changes, up
 from ._rolling import RollingConstants, rolling_equations
 from ._stiff import AbstractStiffLegWalker
 

@@ -7,7 +7,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._abstract import AbstractWalker, as_field, rolling_center, segment_changes, up
+from .._misc import as_field
+from ._abstract import AbstractWalker, rolling_center, segment_changes, up
 from ._guards import heel_strike_guard
 from ._rolling import RollingConstants, rolling_equations
 

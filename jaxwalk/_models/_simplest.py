@@ -5,7 +5,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._abstract import as_field, up
+from .._misc import as_field
+from ._abstract import up
 from ._stiff import AbstractStiffLegWalker
 
 __all__ = ["SimplestWalker"]
