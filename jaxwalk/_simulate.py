@@ -76,10 +76,11 @@ def _pad3(a):
 
 
 #: `simulate`'s buffers: samples per phase in one of at least 64 (the next power
-#: of two), and steps in one of at least `MIN_CELLS // sample buffer` (64 steps at
-#: up to 64 samples). Simulations whose counts fit the same buffers run one
-#: compiled program: the counts are arguments, and the padding is cut off.
-MIN_SAMPLES, MIN_CELLS = 64, 64 * 64
+#: of two), and steps in one of at least `MIN_CELLS // sample buffer` (128 steps
+#: at up to 64 samples, a few MB). Simulations whose counts fit the same buffers
+#: run one compiled program: the counts are arguments (the loop runs that many
+#: steps), and the padding is cut off.
+MIN_SAMPLES, MIN_CELLS = 64, 128 * 64
 
 
 def simulate_capacity(steps, samples):

@@ -193,10 +193,11 @@ def _tick(meter):
 #: Walks of up to this many steps share one compiled program; a longer walk gets a
 #: buffer of the next power of two (`walk_capacity`). The number of steps, the
 #: transient, the longest period and the tolerance are arguments of the program,
-#: not part of it, so walks of 6 and 40 steps (or 150 and 200: a 256-step buffer)
+#: not part of it, so walks of 6 and 500 steps (or 600 and 1000: a 1024-step buffer)
 #: run one program (a new one costs tens of seconds to trace and compile; a step,
-#: a millisecond).
-MIN_CAPACITY = 64
+#: a millisecond). The loop runs `steps` steps whatever the buffer, so a larger
+#: buffer costs memory only (512 steps: 512 × 7 floats a walker).
+MIN_CAPACITY = 512
 
 
 def walk_capacity(steps):

@@ -1,6 +1,7 @@
 """The `jaxwalk` command, run in-process (shares compiled functions with the tests)."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -115,14 +116,24 @@ def test_walk_and_bifurcation_commands(capsys, tmp_path):
     assert list(rows["attractor"])[1] == "period-2"
 
 
-def test_console_script_reuses_stored_programs(tmp_path):
-    """`python -m jaxwalk` (the console script) stores its compiled gait program; a
-    second run loads it instead of compiling and prints the same gait;
-    `cache info` lists it and `cache clear` removes it."""
+def test_console_script_reuses_stored_programs(tmp_path, garcia_gait):
+    """`python -m jaxwalk` (the console script) loads the gait program that another
+    process stored (this session's, for `garcia_gait`: a simplest walker, the
+    class `--model simplest` runs) instead of compiling it, in each of two runs,
+    which print the same gait; `cache info` lists it and `cache clear` removes it.
+    (A process that compiles and stores, and a second that loads: tests/test_cache.py,
+    on a small program.)"""
     import os
+    import shutil
     import subprocess
     import sys
 
+    session = Path(os.environ["JAXWALK_CACHE_DIR"]) / "programs"
+    (tmp_path / "programs").mkdir()
+    for path in session.glob("gait-*.jwx"):
+        shutil.copy(path, tmp_path / "programs")
+    copied = sorted(p.name for p in (tmp_path / "programs").iterdir())
+    assert copied
     env = dict(os.environ, JAXWALK_CACHE_DIR=str(tmp_path))
     env.pop("EQX_ON_ERROR", None)
     argv = [sys.executable, "-m", "jaxwalk", "gait", "--model", "simplest", "--json"]
@@ -134,14 +145,15 @@ def test_console_script_reuses_stored_programs(tmp_path):
     assert runs[0].stdout == runs[1].stdout
     assert json.loads(runs[0].stdout)["result"] == "verified"
     first = runs[0].stdout
-    stored = list((tmp_path / "programs").glob("gait-*.jwx"))
-    assert len(stored) == 1
+    # Nothing compiled: a compile would have stored a program beside the copies.
+    assert sorted(p.name for p in (tmp_path / "programs").iterdir()) == copied
     cache = [sys.executable, "-m", "jaxwalk", "cache"]
     info = subprocess.run(cache, env=env, capture_output=True, text=True)
-    assert info.returncode == 0 and stored[0].name in info.stdout
-    assert "1 program(s)" in info.stdout
+    assert info.returncode == 0 and all(name in info.stdout for name in copied)
+    assert f"{len(copied)} program(s)" in info.stdout
     clear = subprocess.run([*cache, "clear"], env=env, capture_output=True, text=True)
-    assert clear.returncode == 0 and "removed 1 stored program" in clear.stdout
+    assert clear.returncode == 0
+    assert f"removed {len(copied)} stored program" in clear.stdout
     assert not list((tmp_path / "programs").glob("*.jwx"))
     # A user who turns on JAX's own persistent compilation cache: it serves the
     # second run, and jaxwalk's store stands aside (jaxlib 0.10.2 failed loading

@@ -107,28 +107,24 @@ def test_readme_one_liner_prints_a_gait_without_enabling_x64():
     assert "x64 False float64" in out.stdout
 
 
-@pytest.mark.parametrize(
-    "integrator, root_finder",
-    [
-        (jw.Integrator(solver=diffrax.Tsit5()), None),
-        (jw.Integrator(solver="dopri5"), optx.Newton(rtol=1e-10, atol=1e-10)),
-    ],
-    ids=["tsit5-damped-newton", "dopri5-optimistix-newton"],
-)
-def test_solvers_are_objects(garcia_gait, integrator, root_finder):
-    # Another diffrax solver and another optimistix root finder find the same
-    # Garcia gait (Dopri8 + DampedNewton in the fixture): the fixed point to the
-    # integrators' error (~1e-10 at rtol 1e-11) and the multipliers to ~1e-7.
-    g = jw.find_gait(
-        jw.SimplestWalker(0.009), integrator=integrator, root_finder=root_finder
+def test_solvers_are_objects(gbt, gbt_gait, garcia_gait):
+    # Another diffrax solver, and another optimistix root finder, find the same
+    # gaits as the defaults (Dopri8 + DampedNewton, in the fixtures): the fixed
+    # point to the integrators' error (~1e-10 at rtol 1e-11) and the multipliers
+    # to ~1e-7. (The plain optimistix Newton on the GB/T walker is the program
+    # tests/test_results.py's diverging Newton runs.)
+    tsit5 = jw.find_gait(
+        jw.SimplestWalker(0.009), integrator=jw.Integrator(solver=diffrax.Tsit5())
     )
-    assert g.ok
-    np.testing.assert_allclose(g.state, garcia_gait.state, atol=1e-8)
-    np.testing.assert_allclose(
-        np.sort_complex(g.multipliers),
-        np.sort_complex(garcia_gait.multipliers),
-        atol=1e-6,
-    )
+    newton = jw.find_gait(gbt, root_finder=optx.Newton(rtol=1e-10, atol=1e-10))
+    for g, ref in [(tsit5, garcia_gait), (newton, gbt_gait)]:
+        assert g.ok
+        np.testing.assert_allclose(g.state, ref.state, atol=1e-8)
+        np.testing.assert_allclose(
+            np.sort_complex(g.multipliers),
+            np.sort_complex(ref.multipliers),
+            atol=1e-6,
+        )
 
 
 def test_bad_integrator_options_are_refused_with_a_message():

@@ -54,7 +54,7 @@ def test_a_fall_is_a_result_not_an_exception():
 
 def test_simulations_of_other_sizes_share_one_program(hsu_chen_gait):
     """Steps and samples are arguments of the simulation's program: 6 steps at 30
-    samples and 3 steps at 40 (one 64 x 64 buffer) run one compiled program, and
+    samples and 3 steps at 40 (one 128 x 64 buffer) run one compiled program, and
     the shorter is the longer's first steps, to the bit, its samples at its own
     times."""
     from jaxwalk import _cache

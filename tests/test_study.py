@@ -42,6 +42,7 @@ def test_sweep_returns_every_point_with_a_code(gbt_sweep):
     )
 
 
+@pytest.mark.smoke
 def test_sweep_auto_strategy_may_leave_the_family(gbt, gbt_gait):
     # The sweep's default ("nearby") follows the gait family from point to point:
     # at r = 0.40 m it ends (above). With strategy="auto" the retries from the
@@ -51,7 +52,6 @@ def test_sweep_auto_strategy_may_leave_the_family(gbt, gbt_gait):
     assert float(s.gait.speed[0]) > 2.3 and float(s.gait.spectral_radius[0]) > 5
 
 
-@pytest.mark.smoke
 def test_sweep_equals_find_gait_point_by_point(gbt, gbt_sweep, gbt_gait):
     s = gbt_sweep
     for i, r in enumerate(RADII[:3]):
@@ -65,7 +65,6 @@ def test_sweep_equals_find_gait_point_by_point(gbt, gbt_sweep, gbt_gait):
             )
 
 
-@pytest.mark.smoke
 def test_sweep_gradients_equal_sensitivity(gbt, gbt_sweep, gbt_gait):
     s = gbt_sweep
     model = dataclasses.replace(gbt, foot_radius=0.33, slope=0.21)
@@ -194,7 +193,7 @@ def test_walk_classifies_period_1_and_period_2(garcia_gait, garcia_branch):
 
 def test_walks_of_other_lengths_share_one_program(garcia_gait):
     """The step count, the transient and the tolerance are arguments of the walk's
-    program: walks of 150 and 200 steps (one 256-step buffer) run one compiled
+    program: walks of 150 and 200 steps (one 512-step buffer) run one compiled
     program, and the shorter is the longer's first steps, to the bit."""
     from jaxwalk import _cache
 
