@@ -345,7 +345,8 @@ def _stride_ended(result):
 
 
 class Retry(NamedTuple):
-    """One retry from the guess (`RETRIES`)."""
+    """One retry after Newton converged to a non-gait (`RETRIES`): from the guess,
+    the previous attempt's end, or beside that root."""
 
     #: Deflation power `p` (0: none).
     power: float = 0.0
