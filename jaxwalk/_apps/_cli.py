@@ -853,6 +853,20 @@ def _parser():
     common.add_argument("--force", action="store_true", help="overwrite --out FILE")
     sub = p.add_subparsers(dest="command", required=True)
 
+    def axis_option(parser, flag, metavar, what):
+        # A repeatable option naming a model field or derived axis.
+        parser.add_argument(
+            flag,
+            action="append",
+            metavar=metavar,
+            help=f"a model field or derived axis ({_DERIVED}){what}; repeatable",
+        )
+
+    def plot_and_table(parser, what):
+        # The figure and the CSV file of a study's result.
+        parser.add_argument("--plot", metavar="FILE.png")
+        parser.add_argument("--csv", metavar="FILE", help=f"write the {what} as CSV")
+
     def command(name, help, example, shared=True):
         # A subcommand: its one-line help, an example, the shared options.
         return sub.add_parser(
@@ -882,12 +896,7 @@ def _parser():
         "gaits on a parameter grid",
         "sweep --axis foot_radius=0.30:0.33:4 --axis slope=0.19,0.2 --gradients --csv sweep.csv",
     )
-    sw.add_argument(
-        "--axis",
-        action="append",
-        metavar="NAME=START:STOP:N",
-        help=f"a model field or derived axis ({_DERIVED}); repeatable",
-    )
+    axis_option(sw, "--axis", "NAME=START:STOP:N", "")
     sw.add_argument("--gradients", action="store_true", help="exact d speed / d field")
     sw.add_argument("--csv", metavar="FILE", help="write the table as CSV")
     wk = command(
@@ -917,8 +926,7 @@ def _parser():
     bf.add_argument("--values", required=True, metavar="START:STOP:N")
     bf.add_argument("--steps", type=int, default=400)
     bf.add_argument("--transient", type=int, default=None)
-    bf.add_argument("--plot", metavar="FILE.png")
-    bf.add_argument("--csv", metavar="FILE", help="write the table as CSV")
+    plot_and_table(bf, "table")
     bd = command(
         "boundary",
         "follow a stability or constraint boundary in two parameters",
@@ -940,8 +948,7 @@ def _parser():
     )
     bd.add_argument("--bounds", metavar="A_LO:A_HI,B_LO:B_HI")
     bd.add_argument("--max-points", type=int, default=40, help="per direction")
-    bd.add_argument("--plot", metavar="FILE.png")
-    bd.add_argument("--csv", metavar="FILE", help="write the curve as CSV")
+    plot_and_table(bd, "curve")
     at = command(
         "atlas",
         "where stable gaits exist in a plane of two parameters, and what bounds them",
@@ -950,19 +957,13 @@ def _parser():
     at.add_argument("--a", required=True, metavar="NAME=START:STOP:N")
     at.add_argument("--b", required=True, metavar="NAME=START:STOP:N")
     at.add_argument("--max-points", type=int, default=60, help="per curve direction")
-    at.add_argument("--plot", metavar="FILE.png")
-    at.add_argument("--csv", metavar="FILE", help="write the grid as CSV")
+    plot_and_table(at, "grid")
     ds = command(
         "design",
         "the fastest walker in a box of body measures whose gait is stable",
         "design --bound leg_length=0.77:0.87 --bound shank_ratio=0.42:0.46 --bound slope=0.1:0.25 --max-radius 0.9",
     )
-    ds.add_argument(
-        "--bound",
-        action="append",
-        metavar="NAME=LOWER:UPPER",
-        help=f"a model field or derived axis ({_DERIVED}) and its range; repeatable",
-    )
+    axis_option(ds, "--bound", "NAME=LOWER:UPPER", " and its range")
     ds.add_argument(
         "--max-radius",
         type=float,
