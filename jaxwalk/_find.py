@@ -20,6 +20,8 @@ walks that did not fall), and `sensitivity` and `continuation` find their gaits
 through the same strategies.
 """
 
+from dataclasses import replace
+
 import equinox as eqx
 import jax
 import jax.tree_util as jtu
@@ -139,17 +141,17 @@ def credit_walk(gait, code, walked):
     return eqx.tree_at(lambda g: g.strides, gait, np.asarray(gait.strides) + walked)
 
 
-def walk_fallback(model, x0, args, program, solve):
+def walk_fallback(model, x0, opts, program, solve):
     """The walk fallback for one walker (concrete): `(gait, extra)` of the first
     restart that verifies, or `None`.
 
-    `args` are `prepare`'s `(period, tol, max_steps, integrator)`; `program` the
+    `opts` are `prepare`'s `SolveOptions`; `program` the
     compiled program's attempts for the restarts (`"newton"` if `None`); `solve`
     runs a restart: `solve(model, x, period, program)` returns `(Gait, extra)`
     (`extra`: whatever else the caller's program computed). The returned gait's
     `strategy` and `strides` count the walk.
     """
-    period, tol, max_steps, integrator = args
+    period, integrator = opts.period, opts.integrator
     program = program or "newton"
     start = np.asarray(model.default_guess()) if x0 is NO_GUESS else np.asarray(x0)
     if not np.all(np.isfinite(start)):
@@ -174,7 +176,7 @@ def walk_fallback(model, x0, args, program, solve):
     return None
 
 
-def solve_with_strategy(model, x0, args, strategy, solve):
+def solve_with_strategy(model, x0, opts, strategy, solve):
     """Run `strategy` for one walker: the compiled attempts, then (concrete
     inputs only) the walk fallback. `solve(model, x, period, program)` runs the
     caller's compiled program and returns `(Gait, extra)`; so does this.
@@ -188,14 +190,14 @@ def solve_with_strategy(model, x0, args, strategy, solve):
             'strategy="walk" needs concrete inputs (it walks on the host); under '
             'jit/vmap use strategy="auto", or sweep() for many walkers'
         )
-    out = None if program is None else solve(model, x0, args[0], program)
+    out = None if program is None else solve(model, x0, opts.period, program)
     if fallback and not traced and (out is None or not bool(out[0].ok)):
-        rescued = walk_fallback(model, x0, args, program, solve)
+        rescued = walk_fallback(model, x0, opts, program, solve)
         if rescued is not None:
             return rescued
         if out is None:
             # Report why the plain attempt from the start fails.
-            out = solve(model, x0, args[0], "newton")
+            out = solve(model, x0, opts.period, "newton")
     return out
 
 
@@ -255,12 +257,14 @@ def find_gait(
     `RuntimeError` with the failure's message if `throw=True` and no verified gait
     was found.
     """
-    model, x0, args = prepare(model, guess, period, tol, max_steps, integrator)
+    model, x0, opts = prepare(
+        model, guess, period, tol, max_steps, integrator, root_finder
+    )
 
     def solve(m, x, p, prog):
-        return solve_gait(m, x, p, *args[1:], root_finder, prog), None
+        return solve_gait(m, x, replace(opts, period=p), prog), None
 
-    gait, _ = solve_with_strategy(model, x0, args, strategy, solve)
+    gait, _ = solve_with_strategy(model, x0, opts, strategy, solve)
     if throw:
         gait = raise_if_failed(gait)
     return gait

@@ -12,7 +12,7 @@ import optimistix as optx
 from jaxtyping import Array, Bool, Complex, Float, Int
 
 from ._cache import cached
-from ._hybrid import StepRecord, ground_reaction, section_to_state
+from ._hybrid import Integrator, StepRecord, ground_reaction, section_to_state
 from ._misc import nan_where
 from ._models._abstract import AbstractWalker
 from ._models._validate import rules_ok
@@ -24,6 +24,7 @@ __all__ = [
     "FIRST_ORDER",
     "PROGRAMS",
     "STRATEGY_NAMES",
+    "SolveOptions",
     "as_plan",
     "Gait",
     "as_guess",
@@ -408,24 +409,34 @@ def _deflation(x, deflate):
     return 1.0 + jnp.where(on, d ** (-power), 0.0)
 
 
-@eqx.filter_jit
-def newton(
-    model,
-    x0,
-    period,
-    tol,
-    max_steps,
-    integrator,
-    root_finder=None,
-    deflate=None,
-    radius=100.0,
-    scaled=False,
-):
-    """Solve `P^k(x) = x` from `x0`: `(x, ∂P/∂x, (P^k(x), records), result)`, all at
-    the returned `x`, with `result` an optimistix result.
+class SolveOptions(eqx.Module):
+    """How the gait programs solve for a fixed point: the arguments they all share.
 
-    `root_finder` is any optimistix root finder; `None` is `DampedNewton(tol, tol)`,
-    whose solution carries the Jacobian and the stride's records at the returned
+    - `period`: `k`, the strides in the map `P^k`.
+    - `tol`: Newton's absolute and relative tolerance on the section state, and the
+      verification's residual threshold.
+    - `max_steps`: Newton iterations.
+    - `integrator`: the continuous phases' `Integrator`.
+    - `root_finder`: an optimistix root finder; `None` is `DampedNewton(tol, tol)`.
+
+    `integrator`'s tolerances are arguments of the compiled programs; the rest is
+    part of the program (`prepare` builds it from an entry point's arguments)."""
+
+    period: int = eqx.field(static=True)
+    tol: float = eqx.field(static=True)
+    max_steps: int = eqx.field(static=True)
+    integrator: Integrator
+    root_finder: optx.AbstractRootFinder | None = eqx.field(static=True, default=None)
+
+
+@eqx.filter_jit
+def newton(model, x0, opts, deflate=None, radius=100.0, scaled=False):
+    """Solve `P^k(x) = x` from `x0` with the `SolveOptions` `opts`: `(x, ∂P/∂x,
+    (P^k(x), records), result)`, all at the returned `x`, with `result` an
+    optimistix result.
+
+    `opts.root_finder` is any optimistix root finder; `None` is `DampedNewton(tol,
+    tol)`, whose solution carries the Jacobian and the stride's records at the returned
     point (one stride evaluation per iteration, none after). Another root finder
     costs one more evaluation (with the Jacobian) at its solution. `deflate`:
     `(root, power, on)` deflates the residual away from `root` (`RETRIES`);
@@ -435,6 +446,7 @@ def newton(
     itself: `gait_point` gives the fixed point its derivative.
     """
     deflate = NO_DEFLATION if deflate is None else deflate
+    period, tol, integrator = opts.period, opts.tol, opts.integrator
 
     def residual_fn(x, args):
         model_, deflate_ = args
@@ -449,17 +461,17 @@ def newton(
         r = finite_residual(jnp.where(ended, xk - x, jnp.nan))
         return r * _deflation(x, deflate_), (xk, records)
 
-    if root_finder is None:
+    if opts.root_finder is None:
         solver = DampedNewton(rtol=tol, atol=tol, initial_radius=radius, scaled=scaled)
     else:
-        solver = root_finder
+        solver = opts.root_finder
     sol = optx.root_find(
         residual_fn,
         solver,
         jax.lax.stop_gradient(x0),
         args=jax.lax.stop_gradient((model, deflate)),
         has_aux=True,
-        max_steps=max_steps,
+        max_steps=opts.max_steps,
         throw=False,
     )
     x = sol.value
@@ -515,11 +527,9 @@ def _lerp(a, b, s):
     return jtu.tree_map(lambda u, v: u + s * (v - u), a, b)
 
 
-def find_fixed_point(
-    model, x0, period, tol, max_steps, integrator, root_finder=None, plan="auto"
-):
-    """`newton` with fallbacks: `(x, ∂P/∂x, (P^k(x), records), result, strategy
-    code (`STRATEGY_NAMES`), strides evaluated)`.
+def find_fixed_point(model, x0, opts, plan="auto"):
+    """`newton` (`SolveOptions` `opts`) with fallbacks: `(x, ∂P/∂x, (P^k(x),
+    records), result, strategy code (`STRATEGY_NAMES`), strides evaluated)`.
 
     Attempt 0 is Newton from `x0`. If it converges to a point that is not a
     verified gait, the `RETRIES` run (deflated away from that point, restarted,
@@ -534,6 +544,7 @@ def find_fixed_point(
     member).
     """
     plan = jnp.asarray(as_plan(plan))
+    period, tol = opts.period, opts.tol
     anchor = model.anchor() if period == 1 else None
     has_anchor = anchor is not None
     retries = plan[1]
@@ -565,9 +576,7 @@ def find_fixed_point(
         deflate = (root, power[j], (i < h0) & (power[j] > 0))
         r = jnp.where(i < h0, radius[j], radius[0])
         d = (i < h0) & scaled[j]
-        return newton(
-            m, start, period, tol, max_steps, integrator, root_finder, deflate, r, d
-        )
+        return newton(m, start, opts, deflate, r, d)
 
     def verified(out):
         x, _, (xk, records), result, _ = out
@@ -671,17 +680,13 @@ def _flat_tangent(model, t_model):
     return jax.flatten_util.ravel_pytree(filled)[0]
 
 
-def _fixed_point(
-    model, x0, plan, period, tol, max_steps, integrator, root_finder, at_guess
-):
+def _fixed_point(model, x0, plan, opts, at_guess):
     """`find_fixed_point`, or with `at_guess` the stride evaluated at `x0` taken as
     the fixed point (no Newton: `x0` is a gait already verified, e.g. a sweep's;
     the verification of `gait_at` still judges it)."""
     if not at_guess:
-        return find_fixed_point(
-            model, x0, period, tol, max_steps, integrator, root_finder, plan
-        )
-    jac, aux = _stride_jacobian(model, x0, period, integrator)
+        return find_fixed_point(model, x0, opts, plan)
+    jac, aux = _stride_jacobian(model, x0, opts.period, opts.integrator)
     return (
         x0,
         jac,
@@ -693,18 +698,7 @@ def _fixed_point(
 
 
 @eqx.filter_custom_jvp
-def gait_point(
-    model,
-    x0,
-    plan,
-    *,
-    period,
-    tol,
-    max_steps,
-    integrator,
-    root_finder=None,
-    at_guess=False,
-):
+def gait_point(model, x0, plan, *, opts, at_guess=False):
     """The fixed point `x*` of `P^k` from `x0`, the first-order outputs there and the
     evaluation of the stride at `x*`: `(x*, values (5,), (∂P/∂x, P^k(x*), records,
     optimistix result))`.
@@ -718,23 +712,13 @@ def gait_point(
     `as_plan`) carry no derivative.
     """
     x, jac, (xk, records), result, strategy, strides = _fixed_point(
-        model, x0, plan, period, tol, max_steps, integrator, root_finder, at_guess
+        model, x0, plan, opts, at_guess
     )
     return x, _values(model, records), (jac, xk, records, result, strategy, strides)
 
 
 @gait_point.def_jvp
-def _gait_point_jvp(
-    primals,
-    tangents,
-    *,
-    period,
-    tol,
-    max_steps,
-    integrator,
-    root_finder=None,
-    at_guess=False,
-):
+def _gait_point_jvp(primals, tangents, *, opts, at_guess=False):
     model, x0, plan = primals
     t_model = tangents[0]
     if at_guess:
@@ -742,9 +726,8 @@ def _gait_point_jvp(
         x, result = x0, optx.RESULTS.successful
         strategy, strides = jnp.asarray(FROM_GUESS), jnp.asarray(1)
     else:
-        x, _, _, result, strategy, strides = find_fixed_point(
-            model, x0, period, tol, max_steps, integrator, root_finder, plan
-        )
+        x, _, _, result, strategy, strides = find_fixed_point(model, x0, opts, plan)
+    period, integrator = opts.period, opts.integrator
     flat, rebuild = flatten_fields(model)
     n = x.shape[0]
 
@@ -826,20 +809,9 @@ def multiplier_derivatives(model, x, period, integrator):
     return jac, djac[:, :, n:] + jnp.einsum("ijk,kl->ijl", djac[:, :, :n], dx)
 
 
-def gait_at(
-    model,
-    x0,
-    period,
-    tol,
-    max_steps,
-    integrator,
-    root_finder=None,
-    strategy="auto",
-    *,
-    radius_tangent=True,
-    at_guess=False,
-):
-    """The verified `Gait` from guess `x0` (traceable; see `find_gait`).
+def gait_at(model, x0, opts, strategy="auto", *, radius_tangent=True, at_guess=False):
+    """The verified `Gait` from guess `x0`, solved with the `SolveOptions` `opts`
+    (traceable; see `find_gait`).
 
     Its `state` and outputs are differentiable in `model` (`gait_point`); its
     `spectral_radius` too when `radius_tangent` (the rule costs a second-order pass
@@ -859,13 +831,10 @@ def gait_at(
         model,
         x0,
         jnp.asarray(as_plan(strategy)),
-        period=period,
-        tol=tol,
-        max_steps=max_steps,
-        integrator=integrator,
-        root_finder=root_finder,
+        opts=opts,
         at_guess=at_guess,
     )
+    period, tol, integrator = opts.period, opts.tol, opts.integrator
     residual = jnp.max(jnp.abs(xk - x))
     multipliers = jnp.linalg.eigvals(jax.lax.stop_gradient(jac))
     if radius_tangent:
@@ -923,34 +892,29 @@ def gait_at(
 
 @cached("gait")
 @eqx.filter_jit
-def _gait_program(
-    model, x0, period, tol, max_steps, integrator, root_finder=None, strategy="auto"
-):
-    return gait_at(model, x0, period, tol, max_steps, integrator, root_finder, strategy)
+def _gait_program(model, x0, opts, strategy="auto"):
+    return gait_at(model, x0, opts, strategy)
 
 
-def solve_gait(
-    model, x0, period, tol, max_steps, integrator, root_finder=None, strategy="auto"
-):
-    """The verified `Gait` from `x0`, by the compiled (stored) gait program.
+def solve_gait(model, x0, opts, strategy="auto"):
+    """The verified `Gait` from `x0` with the `SolveOptions` `opts`, by the compiled
+    (stored) gait program.
 
-    Every caller reaches the program through here with the same eight arguments:
-    a call that left `root_finder` and `strategy` to their defaults would otherwise
-    bind a different signature, and `jit` (and the store) would trace and compile
-    the same program a second time (a 20-40 s compile; `sweep` then `find_gait`
-    did exactly that). The strategy enters as its attempts array (`as_plan`):
-    every strategy runs the same program."""
-    return _gait_program(
-        model, x0, period, tol, max_steps, integrator, root_finder, as_plan(strategy)
-    )
+    Every caller reaches the program through here with the same four arguments:
+    a call that left `strategy` to its default would otherwise bind a different
+    signature, and `jit` (and the store) would trace and compile the same program
+    a second time (a 20-40 s compile; `sweep` then `find_gait` did exactly that).
+    The strategy enters as its attempts array (`as_plan`): every strategy runs the
+    same program."""
+    return _gait_program(model, x0, opts, as_plan(strategy))
 
 
 solve_gait.uncached = _gait_program.uncached
 
 
-def prepare(model, guess, period, tol, max_steps, integrator):
+def prepare(model, guess, period, tol, max_steps, integrator, root_finder=None):
     """Check and canonicalise the arguments shared by the gait entry points:
-    returns `(model, x0, (period, tol, max_steps, integrator))`."""
+    returns `(model, x0, SolveOptions)`."""
     if not isinstance(period, int | np.integer) or period < 1:
         raise ValueError(f"period must be a positive integer, got {period!r}")
     model = canonical_model(model)
@@ -958,7 +922,10 @@ def prepare(model, guess, period, tol, max_steps, integrator):
     # (as eager operations it would cost a dozen tiny compilations in a new
     # process; as `None` it would be a second program to compile).
     x0 = NO_GUESS if guess is None else as_guess(model, guess)
-    return model, x0, (int(period), float(tol), int(max_steps), integrator)
+    opts = SolveOptions(
+        int(period), float(tol), int(max_steps), integrator, root_finder
+    )
+    return model, x0, opts
 
 
 def raise_if_failed(gait):

@@ -1,5 +1,7 @@
 """Exact derivatives of gait outputs by implicit differentiation of the fixed point."""
 
+from dataclasses import replace
+
 import equinox as eqx
 import jax
 import jax.tree_util as jtu
@@ -80,22 +82,10 @@ class Sensitivity(eqx.Module):
 
 @cached("sensitivity")
 @eqx.filter_jit
-def gait_derivatives(
-    model,
-    x0,
-    outputs,
-    period,
-    tol,
-    max_steps,
-    integrator,
-    root_finder=None,
-    strategy="auto",
-    *,
-    at_guess=False,
-):
+def gait_derivatives(model, x0, outputs, opts, strategy="auto", *, at_guess=False):
     """`(gradients, values, elasticities, gait)`: `d output / d field` for each of
     `outputs` (dicts of model-shaped pytrees and scalars, NaN without a gait) and the
-    `Gait` from `x0`, in one program (`at_guess`: `x0` is a verified gait, as in
+    `Gait` from `x0` (`SolveOptions` `opts`), in one program (`at_guess`: `x0` is a verified gait, as in
     `gait_at`).
 
     Forward mode over the fields through `gait_at`'s implicit rule: Newton runs once
@@ -104,18 +94,7 @@ def gait_derivatives(
     radius = "spectral_radius" in outputs
 
     def f(m):
-        gait = gait_at(
-            m,
-            x0,
-            period,
-            tol,
-            max_steps,
-            integrator,
-            root_finder,
-            strategy,
-            radius_tangent=radius,
-            at_guess=at_guess,
-        )
+        gait = gait_at(m, x0, opts, strategy, radius_tangent=radius, at_guess=at_guess)
         values = {o: getattr(gait, o) for o in outputs}
         return values, (values, gait)
 
@@ -166,7 +145,9 @@ def sensitivity(
         raise ValueError(
             f"unknown output {output!r}; choose one of {', '.join(OUTPUTS)}"
         )
-    model, x0, args = prepare(model, guess, period, tol, max_steps, integrator)
+    model, x0, opts = prepare(
+        model, guess, period, tol, max_steps, integrator, root_finder
+    )
     outputs = ("spectral_radius",) if output == "spectral_radius" else FIRST_ORDER
 
     # All first-order outputs share one compiled program; the spectral radius (a
@@ -174,10 +155,10 @@ def sensitivity(
     def solve(m, x, p, prog):
         # The attempts as an array: every strategy runs one compiled program.
         plan = as_plan(prog)
-        out = gait_derivatives(m, x, outputs, p, *args[1:], root_finder, plan)
+        out = gait_derivatives(m, x, outputs, replace(opts, period=p), plan)
         return out[3], out
 
-    gait, out = solve_with_strategy(model, x0, args, strategy, solve)
+    gait, out = solve_with_strategy(model, x0, opts, strategy, solve)
     grads, values, elasticities, _ = out
     if throw:
         gait = raise_if_failed(gait)

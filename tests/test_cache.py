@@ -172,9 +172,9 @@ def test_stored_program_equals_traced_program(gbt):
     # Same walker, same guess: the program from the cache (compiled once and run
     # from the executable) against the plain traced `eqx.filter_jit` path.
     with jax.enable_x64(True):
-        model, x0, args = prepare(gbt, None, 1, 1e-10, 40, jw.Integrator())
-        stored = solve_gait(model, x0, *args)
-        traced = solve_gait.uncached(model, x0, *args)
+        model, x0, opts = prepare(gbt, None, 1, 1e-10, 40, jw.Integrator())
+        stored = solve_gait(model, x0, opts)
+        traced = solve_gait.uncached(model, x0, opts)
     assert _cache.cache_enabled()
     for a, b in zip(jtu.tree_leaves(stored), jtu.tree_leaves(traced), strict=True):
         a, b = np.asarray(a), np.asarray(b)
@@ -188,10 +188,10 @@ def test_traced_calls_bypass_the_cache(gbt):
     # Inside jit (here: vmap) the arguments are tracers: the wrapper must hand them
     # to the traced function, not to a stored executable.
     with jax.enable_x64(True):
-        model, _, args = prepare(gbt, None, 1, 1e-10, 40, jw.Integrator())
+        model, _, opts = prepare(gbt, None, 1, 1e-10, 40, jw.Integrator())
         x0 = jnp.asarray(model.default_guess())
         before = dict(_cache.COUNTS)
-        speeds = jax.vmap(lambda s: solve_gait(model, s, *args).speed)(
+        speeds = jax.vmap(lambda s: solve_gait(model, s, opts).speed)(
             jnp.stack([x0, x0 * (1 + 1e-6)])
         )
     assert _cache.COUNTS["compiled"] == before["compiled"]

@@ -70,13 +70,12 @@ DEFLATE_START = np.array([0.6751483242309307, -2.3425927611601467, 0.91296666470
 
 
 def test_deflation_rescues_a_walker_whose_newton_finds_a_non_gait():
-    from jaxwalk._gait import canonical_model, newton, verify_gait
+    from jaxwalk._gait import SolveOptions, canonical_model, newton, verify_gait
 
     model = canonical_model(DEFLATE)
     # Plain Newton (attempt 0) converges, to a root that is not a gait.
-    x, _, (xk, records), result, _ = newton(
-        model, jnp.asarray(DEFLATE_START), 1, 1e-10, 40, jw.Integrator()
-    )
+    opts = SolveOptions(1, 1e-10, 40, jw.Integrator())
+    x, _, (xk, records), result, _ = newton(model, jnp.asarray(DEFLATE_START), opts)
     assert result == optx.RESULTS.successful
     code, _ = verify_gait(model, x, records, jnp.max(jnp.abs(xk - x)), 1e-10, 1)
     assert code == jw.RESULTS.lies_down and float(x[0]) > 1.2
@@ -190,13 +189,12 @@ def test_retries_from_the_guess_reach_scipys_gait(draw):
 
 
 def test_homotopy_rescues_a_walker_newton_cannot_reach(gbt):
-    from jaxwalk._gait import canonical_model, newton, verify_gait
+    from jaxwalk._gait import SolveOptions, canonical_model, newton, verify_gait
 
     # Plain Newton from the start ends at a root whose swing foot is under ground.
     model = canonical_model(HARD)
-    x, _, (xk, records), _, n = newton(
-        model, jnp.asarray(HARD_START), 1, 1e-10, 40, jw.Integrator()
-    )
+    opts = SolveOptions(1, 1e-10, 40, jw.Integrator())
+    x, _, (xk, records), _, n = newton(model, jnp.asarray(HARD_START), opts)
     code, _ = verify_gait(model, x, records, jnp.max(jnp.abs(xk - x)), 1e-10, 1)
     assert code == jw.RESULTS.foot_below_ground_at_knee_lock
     g = jw.find_gait(HARD, HARD_START, strategy="homotopy")

@@ -12,7 +12,7 @@ from ._kernels import gradients_many
 __all__ = ["grid_gradients"]
 
 
-def grid_gradients(stacked, gait, ok, outputs, args, batch_size, n_dev):
+def grid_gradients(stacked, gait, ok, outputs, opts, batch_size, n_dev):
     """d output / d field at every verified point (NaN elsewhere).
 
     First-order outputs: one batched (`vmap`) program over the verified points.
@@ -32,7 +32,7 @@ def grid_gradients(stacked, gait, ok, outputs, args, batch_size, n_dev):
             take(stacked, idx),
             states,
             FIRST_ORDER,
-            args,
+            opts,
             batch_size=batch_size,
             n_devices=n_dev,
         )
@@ -42,7 +42,7 @@ def grid_gradients(stacked, gait, ok, outputs, args, batch_size, n_dev):
         key = ("spectral_radius",)
         parts = [
             gait_derivatives(
-                take(stacked, int(i)), jnp.asarray(x), key, *args, None, as_plan("auto")
+                take(stacked, int(i)), jnp.asarray(x), key, opts, as_plan("auto")
             )[0]["spectral_radius"]
             for i, x in zip(idx, states, strict=True)
         ]

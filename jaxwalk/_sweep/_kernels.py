@@ -19,22 +19,18 @@ __all__ = ["solve_many", "gradients_many", "device_count", "round_up", "SERIAL_M
 # serialising, is not among them: it runs point by point, `_gradients`.)
 @cached("gait-batch")
 @eqx.filter_jit
-def _solve_batch(models, x0s, period, tol, max_steps, integrator, plan):
-    return jax.vmap(
-        lambda m, x: solve_gait(m, x, period, tol, max_steps, integrator, None, plan)
-    )(models, x0s)
+def _solve_batch(models, x0s, opts, plan):
+    return jax.vmap(lambda m, x: solve_gait(m, x, opts, plan))(models, x0s)
 
 
 @cached("derivative-batch")
 @eqx.filter_jit
-def _derivative_batch(models, x0s, outputs, period, tol, max_steps, integrator):
+def _derivative_batch(models, x0s, outputs, opts):
     # Gradients at verified gait states: no Newton (`at_guess`), one forward pass
     # over `(x, fields)` a point.
     plan = as_plan("newton")
     return jax.vmap(
-        lambda m, x: gait_derivatives(
-            m, x, outputs, period, tol, max_steps, integrator, None, plan, at_guess=True
-        )
+        lambda m, x: gait_derivatives(m, x, outputs, opts, plan, at_guess=True)
     )(models, x0s)
 
 
@@ -62,9 +58,10 @@ SERIAL_MAX = 2
 
 
 def solve_many(
-    models, x0s, args, *, batch_size, n_devices=1, progress=None, strategy="auto"
+    models, x0s, opts, *, batch_size, n_devices=1, progress=None, strategy="auto"
 ):
-    """Gaits for stacked `models` from guesses `x0s` `(n, 3)`: a NumPy `Gait` `(n, ...)`.
+    """Gaits for stacked `models` from guesses `x0s` `(n, 3)` (`SolveOptions` `opts`):
+    a NumPy `Gait` `(n, ...)`.
 
     One point runs the unbatched solver (shared with `find_gait`); more run in
     padded chunks of `batch_size` under one compiled `vmap`.
@@ -73,15 +70,13 @@ def solve_many(
     if n <= SERIAL_MAX:
         outs = []
         for i in range(n):
-            out = solve_gait(
-                take(models, i), jnp.asarray(x0s[i]), *args, None, strategy
-            )
+            out = solve_gait(take(models, i), jnp.asarray(x0s[i]), opts, strategy)
             outs.append(jtu.tree_map(lambda a: np.asarray(a)[None], out))
             if progress is not None:
                 progress.update(1)
         return jtu.tree_map(lambda *xs: np.concatenate(xs), *outs)
     return run_chunked(
-        lambda m, x: _solve_batch(m, x, *args, as_plan(strategy)),
+        lambda m, x: _solve_batch(m, x, opts, as_plan(strategy)),
         (models, x0s),
         n,
         batch_size=round_up(batch_size, n_devices),
@@ -90,11 +85,11 @@ def solve_many(
     )
 
 
-def gradients_many(models, x0s, outputs, args, *, batch_size, n_devices=1):
+def gradients_many(models, x0s, outputs, opts, *, batch_size, n_devices=1):
     """`(gradients, values, elasticities, gait)` of `gait_derivatives` at stacked models
     (first-order outputs), NumPy, in padded batches."""
     return run_chunked(
-        lambda m, x: _derivative_batch(m, x, outputs, *args),
+        lambda m, x: _derivative_batch(m, x, outputs, opts),
         (models, x0s),
         len(x0s),
         batch_size=round_up(batch_size, n_devices),

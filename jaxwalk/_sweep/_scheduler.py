@@ -16,7 +16,7 @@ from .._axes import Axis, SetField, as_axis
 from .._batch import progress_bar, stack_models, take
 from .._config import entry_point
 from .._find import FROM_WALK, WALK_STEPS, check_strategy, credit_walk, walk_starts
-from .._gait import FIRST_ORDER, as_guess, canonical_model, solve_gait
+from .._gait import FIRST_ORDER, SolveOptions, as_guess, canonical_model, solve_gait
 from .._hybrid import Integrator
 from .._models import rule_errors
 from .._results import RESULTS, code, from_code, is_successful
@@ -196,7 +196,7 @@ def sweep(
     program = program or "newton"
     solve = functools.partial(solve_many, strategy=program)
     n_dev = device_count(devices)
-    args = (int(period), float(tol), int(max_steps), integrator)
+    opts = SolveOptions(int(period), float(tol), int(max_steps), integrator)
     shape = tuple(len(a.values) for a in all_axes)
     values = [a.values for a in all_axes]
     n = math.prod(shape)
@@ -209,13 +209,13 @@ def sweep(
     x_guess = np.asarray(as_guess(model, guess))
     if valid.any():
         anchor = _nearest(stacked, model, valid)
-        base = solve_gait(model, jnp.asarray(x_guess), *args, None, program)
+        base = solve_gait(model, jnp.asarray(x_guess), opts, program)
         if bool(is_successful(base.result)):
             x_guess = np.asarray(base.state)
         first = solve(
             take(stacked, [anchor]),
             x_guess[None],
-            args,
+            opts,
             batch_size=batch_size,
             n_devices=n_dev,
             progress=bar,
@@ -228,7 +228,7 @@ def sweep(
                 solve(
                     take(stacked, [anchor]),
                     retry,
-                    args,
+                    opts,
                     batch_size=batch_size,
                     n_devices=n_dev,
                 ),
@@ -246,13 +246,13 @@ def sweep(
                 solve(
                     take(stacked, front),
                     x0,
-                    args,
+                    opts,
                     batch_size=batch_size,
                     n_devices=n_dev,
                     progress=bar,
                 ),
             )
-        _retry(store, stacked, valid, shape, solve, args, batch_size, n_dev)
+        _retry(store, stacked, valid, shape, solve, opts, batch_size, n_dev)
         if fallback and _walk_fallback(
             store,
             stacked,
@@ -261,11 +261,11 @@ def sweep(
             rank,
             values,
             solve,
-            args,
+            opts,
             batch_size,
             n_dev,
         ):
-            _retry(store, stacked, valid, shape, solve, args, batch_size, n_dev)
+            _retry(store, stacked, valid, shape, solve, opts, batch_size, n_dev)
     # Rejected parameter values: a NaN gait with invalid_parameters, never solved.
     bad = np.flatnonzero(~valid)
     if len(bad):
@@ -275,9 +275,7 @@ def sweep(
         else:
             template = jtu.tree_map(
                 lambda a: np.asarray(a)[None],
-                solve_gait(
-                    model, jnp.asarray(as_guess(model, guess)), *args, None, program
-                ),
+                solve_gait(model, jnp.asarray(as_guess(model, guess)), opts, program),
             )
         stand_in = jtu.tree_map(lambda a: np.repeat(a, len(bad), 0), template)
         stand_in = _as_invalid(stand_in)
@@ -288,7 +286,7 @@ def sweep(
     grads = None
     if outputs:
         grads = grid_gradients(
-            stacked, gait, store.ok, outputs, args, batch_size, n_dev
+            stacked, gait, store.ok, outputs, opts, batch_size, n_dev
         )
     reshape = lambda a: np.reshape(a, shape + np.shape(a)[1:])  # noqa: E731
     return Sweep(
@@ -387,7 +385,7 @@ def _lagrange(t0, ts, xs):
     return out
 
 
-def _retry(store, stacked, valid, shape, solve, args, batch_size, n_dev):
+def _retry(store, stacked, valid, shape, solve, opts, batch_size, n_dev):
     """Re-solve failed points from newly verified neighbours until nothing changes."""
     tried = set()
     while True:
@@ -404,7 +402,7 @@ def _retry(store, stacked, valid, shape, solve, args, batch_size, n_dev):
         out = solve(
             take(stacked, todo),
             np.stack(x0),
-            args,
+            opts,
             batch_size=batch_size,
             n_devices=n_dev,
         )
@@ -415,7 +413,7 @@ def _retry(store, stacked, valid, shape, solve, args, batch_size, n_dev):
 
 
 def _walk_fallback(
-    store, stacked, valid, shape, rank, values, solve, args, batch_size, n_dev
+    store, stacked, valid, shape, rank, values, solve, opts, batch_size, n_dev
 ):
     """`find_gait`'s walk fallback, batched, on the points still without a gait:
     each released at its warm start walks (one batched walk), then Newton from each
@@ -426,7 +424,7 @@ def _walk_fallback(
     if len(todo) == 0:
         return False
     starts = np.stack([_start(i, store, shape, rank, stacked, values) for i in todo])
-    period, _, _, integrator = args
+    period, integrator = opts.period, opts.integrator
     closest, _, _, walked = walk_starts(
         take(stacked, todo),
         starts,
@@ -439,7 +437,7 @@ def _walk_fallback(
         return False
     todo, closest, walked = todo[alive], closest[alive], walked[alive]
     out = solve(
-        take(stacked, todo), closest, args, batch_size=batch_size, n_devices=n_dev
+        take(stacked, todo), closest, opts, batch_size=batch_size, n_devices=n_dev
     )
     good = np.flatnonzero(np.asarray(is_successful(out.result)))
     if len(good) == 0:
