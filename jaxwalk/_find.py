@@ -145,11 +145,11 @@ def walk_fallback(model, x0, opts, program, solve):
     """The walk fallback for one walker (concrete): `(gait, extra)` of the first
     restart that verifies, or `None`.
 
-    `opts` are `prepare`'s `SolveOptions`; `program` the
-    compiled program's attempts for the restarts (`"newton"` if `None`); `solve`
-    runs a restart: `solve(model, x, period, program)` returns `(Gait, extra)`
-    (`extra`: whatever else the caller's program computed). The returned gait's
-    `strategy` and `strides` count the walk.
+    `opts` are `prepare`'s `SolveOptions`; `program` the compiled program's
+    attempts for the restarts (`"newton"` if `None`); `solve` runs a restart:
+    `solve(model, x, period, program)` returns `(Gait, extra)` (`extra`: whatever
+    else the caller's program computed). The returned gait's `strategy` and
+    `strides` count the walk.
     """
     period, integrator = opts.period, opts.integrator
     program = program or "newton"

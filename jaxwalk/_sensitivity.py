@@ -85,8 +85,8 @@ class Sensitivity(eqx.Module):
 def gait_derivatives(model, x0, outputs, opts, strategy="auto", *, at_guess=False):
     """`(gradients, values, elasticities, gait)`: `d output / d field` for each of
     `outputs` (dicts of model-shaped pytrees and scalars, NaN without a gait) and the
-    `Gait` from `x0` (`SolveOptions` `opts`), in one program (`at_guess`: `x0` is a verified gait, as in
-    `gait_at`).
+    `Gait` from `x0` (`SolveOptions` `opts`), in one program (`at_guess`: `x0` is a
+    verified gait, as in `gait_at`).
 
     Forward mode over the fields through `gait_at`'s implicit rule: Newton runs once
     (a primal value), the Jacobian of the stride over `(x, fields)` once, and each
