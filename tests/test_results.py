@@ -50,12 +50,15 @@ def test_energy_imbalance_flags_a_too_loose_integrator():
     # but the energy balance is off by ~2e-5 > 1e-6: not reported as a gait.
     # The tolerances are arguments of the gait program: the loose solve runs the
     # program the default integrator compiled (or loaded), and compiles nothing.
+    # (Plain Newton: under "auto" the walk fallback would run too, and whether its
+    # walk program is loaded from the store or already in memory depends on which
+    # tests ran before in this worker.)
     from jaxwalk import _cache
 
     assert jw.find_gait(SIMPLEST).ok
     before = dict(_cache.COUNTS)
     loose = jw.Integrator(rtol=1e-5, atol=1e-5)
-    gait = jw.find_gait(SIMPLEST, integrator=loose, throw=False)
+    gait = jw.find_gait(SIMPLEST, integrator=loose, strategy="newton", throw=False)
     assert _cache.COUNTS == before
     assert gait.result == R.energy_imbalance
     assert abs(float(gait.energy_error)) > 1e-6
