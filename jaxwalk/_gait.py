@@ -420,11 +420,12 @@ class SolveOptions(eqx.Module):
     - `root_finder`: an optimistix root finder; `None` is `DampedNewton(tol, tol)`.
 
     `integrator`'s tolerances are arguments of the compiled programs; the rest is
-    part of the program (`prepare` builds it from an entry point's arguments)."""
+    part of the program, as plain Python numbers (`prepare` builds it from an entry
+    point's arguments)."""
 
-    period: int = eqx.field(static=True)
-    tol: float = eqx.field(static=True)
-    max_steps: int = eqx.field(static=True)
+    period: int = eqx.field(static=True, converter=int)
+    tol: float = eqx.field(static=True, converter=float)
+    max_steps: int = eqx.field(static=True, converter=int)
     integrator: Integrator
     root_finder: optx.AbstractRootFinder | None = eqx.field(static=True, default=None)
 
@@ -922,10 +923,7 @@ def prepare(model, guess, period, tol, max_steps, integrator, root_finder=None):
     # (as eager operations it would cost a dozen tiny compilations in a new
     # process; as `None` it would be a second program to compile).
     x0 = NO_GUESS if guess is None else as_guess(model, guess)
-    opts = SolveOptions(
-        int(period), float(tol), int(max_steps), integrator, root_finder
-    )
-    return model, x0, opts
+    return model, x0, SolveOptions(period, tol, max_steps, integrator, root_finder)
 
 
 def raise_if_failed(gait):

@@ -196,7 +196,7 @@ def sweep(
     program = program or "newton"
     solve = functools.partial(solve_many, strategy=program)
     n_dev = device_count(devices)
-    opts = SolveOptions(int(period), float(tol), int(max_steps), integrator)
+    opts = SolveOptions(period, tol, max_steps, integrator)
     shape = tuple(len(a.values) for a in all_axes)
     values = [a.values for a in all_axes]
     n = math.prod(shape)
