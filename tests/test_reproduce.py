@@ -1,7 +1,10 @@
 """The paper's study end to end (small sizes), the correlation statistics and the
 exact derivative along derived axes."""
 
+import warnings
+
 import equinox as eqx
+import jax
 import numpy as np
 import pytest
 import scipy.stats
@@ -37,7 +40,12 @@ def test_derivative_along_a_derived_axis_matches_finite_differences(gbt):
     assert sw.ok.all()
     v = np.asarray(sw.gait.speed)[:, 0]
     fd = (v[2] - v[0]) / (2 * h)
-    exact_grid = sw.derivative("speed", "leg_length", base=gbt)
+    # Float64 all through, whatever the caller's JAX setting (the suite enables x64
+    # globally; a user need not): a float32 base walker would warn, and its fields
+    # would be truncated to ~1e-7 relative, below this test's rtol.
+    with jax.enable_x64(False), warnings.catch_warnings():
+        warnings.simplefilter("error")
+        exact_grid = sw.derivative("speed", "leg_length", base=gbt)
     exact = exact_grid[1, 0]
     np.testing.assert_allclose(exact, fd, rtol=1e-6)
     # The sweep keeps its base walker: base= is optional.

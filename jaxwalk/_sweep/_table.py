@@ -9,6 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._axes import Axis
+from .._config import entry_point
 from .._gait import Gait, canonical_model
 from .._results import RESULTS, code, from_code, is_successful
 
@@ -56,6 +57,7 @@ class Sweep(eqx.Module):
         mesh = np.meshgrid(*[a.values for a in self.axes], indexing="ij")
         return mesh[names.index(name)]
 
+    @entry_point
     def derivative(self, output: str, axis: str, *, base=None) -> np.ndarray:
         """Exact `d output / d axis` on the grid (NaN where no gait), output units
         per axis unit.
@@ -93,10 +95,9 @@ class Sweep(eqx.Module):
                     m = self.axes[i].apply(m, p if i == k else values[i])
                 return m
 
-            with jax.enable_x64(True):
-                _, tangent = jax.jvp(
-                    compose, (jnp.asarray(values[k]),), (jnp.asarray(1.0),)
-                )
+            _, tangent = jax.jvp(
+                compose, (jnp.asarray(values[k]),), (jnp.asarray(1.0),)
+            )
             total = 0.0
             for name in grad.__dataclass_fields__:
                 t = float(getattr(tangent, name))
