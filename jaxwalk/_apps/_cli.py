@@ -1,4 +1,8 @@
-"""The `jaxwalk` command: gaits, sensitivities and walks from a terminal."""
+"""The `jaxwalk` command: gaits, sensitivities and walks from a terminal.
+
+pandas and matplotlib are imported by the commands that write tables and plots, not
+here: pandas alone is 0.3 s of every command's start.
+"""
 
 import argparse
 import contextlib
@@ -8,7 +12,6 @@ import os
 import sys
 
 import numpy as np
-import pandas as pd
 
 from .._axes import DERIVED
 from .._boundary import BOUNDARY_KINDS
@@ -333,6 +336,8 @@ _MAX_PERIOD = 8
 
 
 def _cmd_walk(args, model):
+    import pandas as pd
+
     import jaxwalk as jw
 
     start = _parse_guess(args.guess)
@@ -427,6 +432,8 @@ def _cmd_walk(args, model):
 
 
 def _cmd_bifurcation(args, model):
+    import pandas as pd
+
     import jaxwalk as jw
 
     values = _parse_values(args.values, "--values")
@@ -533,6 +540,8 @@ def _curve_dict(c):
 
 
 def _cmd_atlas(args, model):
+    import pandas as pd
+
     import jaxwalk as jw
 
     from .. import plot
@@ -569,6 +578,8 @@ def _cmd_atlas(args, model):
 
 
 def _cmd_boundary(args, model):
+    import pandas as pd
+
     import jaxwalk as jw
 
     from .. import plot
