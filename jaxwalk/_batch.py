@@ -3,6 +3,7 @@ by sweeps, continuation scans and walks, optionally sharded across devices."""
 
 import functools
 import os
+import sys
 
 import equinox as eqx
 import jax
@@ -74,11 +75,12 @@ def progress_bar(progress, n, *, desc, unit):
     """A tqdm bar of `n` items, or `None`. `progress`: `True` always, `None` only on
     a terminal (and not if the environment sets `JAXWALK_NO_PROGRESS`), `False`
     never."""
-    if progress is False:
+    if progress is False or os.environ.get("JAXWALK_NO_PROGRESS"):
+        return None
+    if progress is None and not sys.stderr.isatty():
+        # No bar, so no tqdm: importing `tqdm.auto` in a Jupyter kernel without
+        # ipywidgets prints a warning into the notebook.
         return None
     from tqdm.auto import tqdm
 
-    disable = None if progress is None else False
-    if os.environ.get("JAXWALK_NO_PROGRESS"):
-        disable = True
-    return tqdm(total=n, unit=unit, desc=desc, disable=disable, leave=False)
+    return tqdm(total=n, unit=unit, desc=desc, disable=False, leave=False)

@@ -57,6 +57,14 @@ def test_pair_in_sync_and_rendered(name):
     assert not any(
         o.get("output_type") == "error" for c in code for o in c.get("outputs", [])
     )
+    # No warnings printed into the committed outputs (such as tqdm's "IProgress not
+    # found" from a progress bar nobody asked for).
+    assert not [
+        o["text"]
+        for c in code
+        for o in c.get("outputs", [])
+        if o.get("name") == "stderr" and "Warning" in o.get("text", "")
+    ]
 
 
 @pytest.fixture

@@ -337,3 +337,18 @@ def test_walk_progress_bar_reports_steps(capsys, garcia_gait):
     assert "/200" in err and "step" in err
     assert loud.kind() == quiet.kind() == "period-1"
     np.testing.assert_array_equal(loud.sections, quiet.sections)
+
+
+def test_progress_bar_only_where_one_is_shown(monkeypatch):
+    # `progress=None` shows a bar on a terminal only; elsewhere (a notebook kernel,
+    # pytest's captured stderr) there is no bar object at all, so `tqdm.auto` is not
+    # imported (in a kernel without ipywidgets its import prints a warning).
+    from jaxwalk._batch import progress_bar
+
+    assert progress_bar(None, 5, desc="walk", unit="step") is None
+    assert progress_bar(False, 5, desc="walk", unit="step") is None
+    bar = progress_bar(True, 5, desc="walk", unit="step")
+    assert bar.total == 5 and not bar.disable
+    bar.close()
+    monkeypatch.setenv("JAXWALK_NO_PROGRESS", "1")
+    assert progress_bar(True, 5, desc="walk", unit="step") is None
