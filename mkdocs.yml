@@ -29,6 +29,7 @@ nav:
       - Stability: notebooks/04_stability.ipynb
       - Design by gradient ascent: notebooks/05_design.ipynb
       - Stability atlas and the fastest stable walker: notebooks/06_stability_atlas.ipynb
+      - Basins, scuffing and chaos: notebooks/07_basins_scuffing_chaos.ipynb
   - API:
       - Gaits and derivatives: api/gaits.md
       - Walkers: api/walkers.md

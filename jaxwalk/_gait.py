@@ -96,7 +96,10 @@ class Gait(eqx.Module):
       attractor, 6: deflated Newton from just beside that root; see
       `find_gait`); `strides`: stride maps evaluated by the solve
       (each `P^k` with its Jacobian, and each step walked).
-    - `residual`: `max |P^k(x) - x|`. `steps`: the per-step `StepRecord`s, `(k, ...)`.
+    - `residual`: `max |P^k(x) - x|`. `energy_error`: the period's energy balance,
+      `(impact losses - M g sin γ × distance) / (M g sin γ × distance)`, relative
+      (a verified gait is below `ENERGY_RTOL`). `steps`: the per-step
+      `StepRecord`s, `(k, ...)`.
     - `result`: `RESULTS.successful` for a verified gait; otherwise why not. Float
       fields of a failed gait are NaN.
     """

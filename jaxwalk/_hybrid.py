@@ -159,22 +159,38 @@ WALKING = Integrator(solver=diffrax.Tsit5(), rtol=1e-9, atol=1e-9)
 
 
 class StepRecord(eqx.Module):
-    """What happened in one step (one stride of one leg). Times in model units (s)."""
+    """What happened in one step (one stride of one leg). SI units (model units for
+    `SimplestWalker`); batched records carry leading axes.
 
-    section: jax.Array  # (3,) section state after the heel strike
+    - `section`: section state `(q1, q̇1, q̇2)` after the step's heel strike, rad and
+      rad/s. `step_time`: s. `step_length`: along the slope between successive foot
+      contacts, m.
+    - `event_times` `(n_phases,)`: the time of each phase's ending impact (knee
+      lock, heel strike) from the step's start, s.
+    - `impact_losses` `(n_phases,)`: kinetic-energy change at each impact, J
+      (negative: plastic impacts lose energy). `energy_drift`: the change of total
+      energy over the continuous phases, J (zero up to the integrator's error).
+    - `heel_clearance`: swing foot centre height minus the foot radius at heel strike,
+      m; `knee_clearance`: the same at knee lock, m (+inf: no knee lock).
+    - `contact_angle`: the largest |stance angle| over the step, rad (the foot arc
+      rolled on). `min_hip_height`: the lowest hip height above the slope, m.
+    - `swing_clearance`: the swing foot's lowest mid-swing height above the slope, m
+      (the lowest local minimum between lift-off and heel strike; +inf if none;
+      negative: it passes through the ground), and `swing_clearance_time`, when,
+      s from the step's start (NaN if none).
+    - `result`: the step's `RESULTS` code.
+    """
+
+    section: jax.Array
     step_time: jax.Array
-    step_length: jax.Array  # along the slope, m
-    event_times: jax.Array  # (n_phases,) time of each phase's ending impact
-    impact_losses: jax.Array  # (n_phases,) kinetic energy change at each impact, J
-    energy_drift: jax.Array  # continuous-phase energy change, J (should be ~0)
-    heel_clearance: jax.Array  # swing foot centre height minus r at heel strike, m
-    knee_clearance: jax.Array  # the same at knee lock, m (+inf: no knee lock)
-    contact_angle: jax.Array  # largest |stance angle| over the step (foot arc), rad
-    min_hip_height: jax.Array  # lowest hip height above the slope over the step, m
-    # The swing foot's lowest mid-swing height above the slope, m (the lowest point
-    # of its arc, `Integrator.swing_foot_arc`): the lowest local minimum between
-    # lift-off and heel strike (+inf if the foot only rises and falls), and its time
-    # from the step's start, s (NaN if none). Negative: it passes through the ground.
+    step_length: jax.Array
+    event_times: jax.Array
+    impact_losses: jax.Array
+    energy_drift: jax.Array
+    heel_clearance: jax.Array
+    knee_clearance: jax.Array
+    contact_angle: jax.Array
+    min_hip_height: jax.Array
     swing_clearance: jax.Array
     swing_clearance_time: jax.Array
     result: RESULTS

@@ -3,11 +3,10 @@
 import dataclasses
 import json
 import math
-import os
-import tempfile
 import tomllib
 from pathlib import Path
 
+from ._misc import write_text
 from ._models import MODELS
 from ._presets import gb_female
 
@@ -128,23 +127,3 @@ def write_json(path, data, *, force: bool = False):
     """
     text = json.dumps(data, indent=2)  # fails before anything is written
     write_text(path, text + "\n", force=force)
-
-
-def write_text(path, text: str, *, force: bool = False):
-    """Write `text` to `path` atomically; an existing file needs `force=True`."""
-    path = Path(path)
-    if path.exists() and not force:
-        raise FileExistsError(
-            f"{str(path)!r} exists; pass force=True (CLI: --force) to overwrite it"
-        )
-    fd, tmp = tempfile.mkstemp(dir=path.parent or ".", prefix=f".{path.name}.")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise

@@ -1,11 +1,15 @@
 """Small tree helpers shared across the core (as optimistix's `_misc.py`)."""
 
+import os
+import tempfile
+from pathlib import Path
+
 import jax
 import jax.numpy as jnp
 import jax.tree_util as jtu
 import numpy as np
 
-__all__ = ["as_field", "nan_where", "next_power_of_two", "on_host"]
+__all__ = ["as_field", "nan_where", "next_power_of_two", "on_host", "write_text"]
 
 
 def as_field(x):
@@ -50,3 +54,23 @@ def nan_where(ok, tree):
         return jnp.where(o, a, jnp.nan)
 
     return jtu.tree_map(mask, tree)
+
+
+def write_text(path, text: str, *, force: bool = False):
+    """Write `text` to `path` atomically; an existing file needs `force=True`."""
+    path = Path(path)
+    if path.exists() and not force:
+        raise FileExistsError(
+            f"{str(path)!r} exists; pass force=True (CLI: --force) to overwrite it"
+        )
+    fd, tmp = tempfile.mkstemp(dir=path.parent or ".", prefix=f".{path.name}.")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise

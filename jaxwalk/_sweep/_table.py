@@ -172,7 +172,7 @@ class Sweep(eqx.Module):
 
     def to_csv(self, path, *, force: bool = False):
         """Write the table as CSV (atomically; an existing file needs `force=True`)."""
-        from .._io import write_text
+        from .._misc import write_text
 
         write_text(path, self.to_dataframe().to_csv(index=False), force=force)
 
