@@ -6,8 +6,19 @@ import functools
 import os
 
 import jax
+import jax.tree_util as jtu
 
-__all__ = ["entry_point", "errors_as_nan"]
+__all__ = ["callers_error_mode", "entry_point", "errors_as_nan"]
+
+
+def _equinox_mode():
+    from equinox import _errors
+
+    return getattr(_errors, "EQX_ON_ERROR", "raise")
+
+
+#: equinox's error mode as jaxwalk found it (before any `errors_as_nan`).
+_CALLERS_MODE = _equinox_mode()
 
 
 @contextlib.contextmanager
@@ -46,7 +57,9 @@ def entry_point(fn):
     user has already enabled x64 (`jax.config.update("jax_enable_x64", True)` or
     `JAX_ENABLE_X64=1`), nothing changes; otherwise the call runs inside the scoped
     `jax.enable_x64(True)` context, so array leaves are float64 inside and the
-    returned arrays are float64.
+    returned arrays are float64. A scope cannot reach a caller's own `jit`, `grad`
+    or `vmap` (they lower, or run the backward pass, after the call returns), so
+    traced arguments with x64 off are refused with a `ValueError`.
     """
 
     @functools.wraps(fn)
@@ -54,8 +67,33 @@ def entry_point(fn):
         if jax.config.read("jax_enable_x64"):
             ctx = contextlib.nullcontext()
         else:
+            if any(
+                isinstance(x, jax.core.Tracer) for x in jtu.tree_leaves((args, kwargs))
+            ):
+                raise ValueError(
+                    f"jaxwalk.{fn.__name__} was called inside jax.jit, jax.grad or "
+                    "jax.vmap with float64 off; jaxwalk needs float64 there too. Turn "
+                    'it on first: jax.config.update("jax_enable_x64", True) (or '
+                    "JAX_ENABLE_X64=1)."
+                )
             ctx = jax.enable_x64(True)
         with ctx, errors_as_nan():
             return fn(*args, **kwargs)
 
     return wrapper
+
+
+@contextlib.contextmanager
+def callers_error_mode():
+    """Trace equinox's checks in the caller's mode (`EQX_ON_ERROR` as equinox read
+    it: `raise` unless set), inside an entry point's `errors_as_nan`: for a check
+    traced into the caller's own program (`throw=True` under `jit`/`vmap`), never
+    into one of jaxwalk's stored programs."""
+    from equinox import _errors
+
+    old = _errors.EQX_ON_ERROR
+    _errors.EQX_ON_ERROR = _CALLERS_MODE
+    try:
+        yield
+    finally:
+        _errors.EQX_ON_ERROR = old

@@ -248,8 +248,10 @@ def find_gait(
       evaluated. The walk fallback runs in concrete
       calls; under `jit`/`vmap` the compiled attempts run (`sweep` applies the
       fallback batched).
-    - `throw`: raise if no verified gait is found; with `throw=False` (for `vmap`) the
-      failure is in `Gait.result` and the gait's float fields are NaN.
+    - `throw`: raise if no verified gait is found (under your own `jit`/`vmap`:
+      equinox's runtime error, raised if any member failed, as diffrax's `throw`);
+      with `throw=False` (for `vmap`) the failure is in `Gait.result` and the
+      gait's float fields are NaN.
 
     **Returns:** a `Gait`. Float64 is used inside whatever the global JAX setting.
 

@@ -12,6 +12,7 @@ import optimistix as optx
 from jaxtyping import Array, Bool, Complex, Float, Int
 
 from ._cache import cached
+from ._config import callers_error_mode
 from ._hybrid import Integrator, StepRecord, ground_reaction, section_to_state
 from ._misc import nan_where
 from ._models._abstract import AbstractWalker
@@ -932,8 +933,12 @@ def prepare(model, guess, period, tol, max_steps, integrator, root_finder=None):
 def raise_if_failed(gait):
     ok = gait.ok
     if isinstance(ok, jax.core.Tracer):
-        # Inside jit/vmap: equinox's runtime error, with the result's message.
-        speed = gait.result.error_if(gait.speed, ~ok)
+        # Inside the caller's jit/vmap: equinox's runtime error with the result's
+        # message (as diffrax's `throw`: under vmap, if any member failed), in the
+        # caller's error mode: jaxwalk traces its own programs' checks as NaN
+        # (`errors_as_nan`), which would turn this one into a NaN speed.
+        with callers_error_mode():
+            speed = gait.result.error_if(gait.speed, ~ok)
         return eqx.tree_at(lambda g: g.speed, gait, speed)
     if np.ndim(ok) == 0 and not bool(ok):
         # Concrete: a plain exception that also says how close Newton got.

@@ -1,10 +1,14 @@
 """Each failure code, produced by a real parameter set or start (not a mock)."""
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 import pytest
 
 import jaxwalk as jw
+from jaxwalk._config import errors_as_nan
+from jaxwalk._gait import raise_if_failed
 
 from .helpers import scaled
 
@@ -43,6 +47,34 @@ def test_newton_failure_code():
     )
     assert gait.result == R.not_converged
     assert np.isnan(float(gait.speed))
+    with pytest.raises(RuntimeError, match="no verified gait: Newton"):
+        raise_if_failed(gait)
+    # Traced (the caller's own jit/vmap), `throw=True` is equinox's runtime error
+    # with the code's message, as diffrax's `throw`, even though jaxwalk traces its
+    # own programs' checks as NaN; under vmap, if any member failed.
+    with errors_as_nan(), pytest.raises(Exception, match="did not converge"):
+        jax.block_until_ready(jax.jit(lambda g: raise_if_failed(g).speed)(gait))
+    ok = jw.find_gait(SIMPLEST)
+    both = jax.tree_util.tree_map(lambda a, b: jnp.stack([a, b]), ok, gait)
+    with errors_as_nan(), pytest.raises(Exception, match="did not converge"):
+        jax.block_until_ready(jax.vmap(lambda g: raise_if_failed(g).speed)(both))
+    with errors_as_nan():
+        speed = jax.jit(lambda g: raise_if_failed(g).speed)(ok)
+    assert float(speed) == float(ok.speed)
+
+
+def test_transformations_with_float64_off_are_refused():
+    # An entry point scopes float64 on for its own call; a caller's jit lowers, and
+    # grad runs its backward pass, after the call returns: refused, with the fix.
+    def speed(s):
+        return jw.find_gait(jw.SimplestWalker(s), throw=False).speed
+
+    with jax.enable_x64(False):
+        for transform in (jax.jit, jax.grad, jax.vmap):
+            with pytest.raises(ValueError, match="jax_enable_x64"):
+                transform(speed)(
+                    jnp.asarray([0.009]) if transform is jax.vmap else 0.009
+                )
 
 
 def test_energy_imbalance_flags_a_too_loose_integrator():
