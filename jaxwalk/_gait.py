@@ -1,5 +1,6 @@
 """Periodic gaits: Newton on the stride map, Floquet multipliers, physical checks."""
 
+import functools
 from typing import NamedTuple
 
 import equinox as eqx
@@ -13,7 +14,13 @@ from jaxtyping import Array, Bool, Complex, Float, Int
 
 from ._cache import cached
 from ._config import callers_error_mode
-from ._hybrid import Integrator, StepRecord, ground_reaction, section_to_state
+from ._hybrid import (
+    Integrator,
+    StepRecord,
+    check_integrator,
+    ground_reaction,
+    section_to_state,
+)
 from ._misc import nan_where
 from ._models._abstract import AbstractWalker
 from ._models._validate import rules_ok
@@ -413,6 +420,26 @@ def _deflation(x, deflate):
     return 1.0 + jnp.where(on, d ** (-power), 0.0)
 
 
+def _count(name, k):
+    """A positive integer option as a Python int, or a `ValueError` naming it."""
+    if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 1:
+        raise ValueError(f"{name} must be a positive integer, got {k!r}")
+    return int(k)
+
+
+def _tolerance(t):
+    if (
+        isinstance(t, bool)
+        or not isinstance(t, int | float | np.integer | np.floating)
+        or not 0 < t < float("inf")
+    ):
+        raise ValueError(
+            f"tol must be a positive finite number (Newton's tolerance on the section "
+            f"state, e.g. 1e-10), got {t!r}"
+        )
+    return float(t)
+
+
 class SolveOptions(eqx.Module):
     """How the gait programs solve for a fixed point: the arguments they all share.
 
@@ -427,11 +454,25 @@ class SolveOptions(eqx.Module):
     part of the program, as plain Python numbers (`prepare` builds it from an entry
     point's arguments)."""
 
-    period: int = eqx.field(static=True, converter=int)
-    tol: float = eqx.field(static=True, converter=float)
-    max_steps: int = eqx.field(static=True, converter=int)
+    period: int = eqx.field(static=True, converter=functools.partial(_count, "period"))
+    tol: float = eqx.field(static=True, converter=_tolerance)
+    max_steps: int = eqx.field(
+        static=True,
+        converter=functools.partial(_count, "max_steps (Newton iterations)"),
+    )
     integrator: Integrator
     root_finder: optx.AbstractRootFinder | None = eqx.field(static=True, default=None)
+
+    def __check_init__(self):
+        check_integrator(self.integrator)
+        if self.root_finder is not None and not isinstance(
+            self.root_finder, optx.AbstractRootFinder
+        ):
+            raise TypeError(
+                "root_finder must be None (jaxwalk.DampedNewton) or an optimistix "
+                "root finder, e.g. optimistix.Newton(rtol=1e-10, atol=1e-10); got "
+                f"{self.root_finder!r}"
+            )
 
 
 @eqx.filter_jit
@@ -920,14 +961,20 @@ solve_gait.uncached = _gait_program.uncached
 def prepare(model, guess, period, tol, max_steps, integrator, root_finder=None):
     """Check and canonicalise the arguments shared by the gait entry points:
     returns `(model, x0, SolveOptions)`."""
-    if not isinstance(period, int | np.integer) or period < 1:
-        raise ValueError(f"period must be a positive integer, got {period!r}")
+    opts = SolveOptions(period, tol, max_steps, integrator, root_finder)
     model = canonical_model(model)
+    batched = [n for n in model.__dataclass_fields__ if np.ndim(getattr(model, n))]
+    if batched:
+        raise ValueError(
+            f"one walker at a time: {type(model).__name__}.{batched[0]} has shape "
+            f"{np.shape(getattr(model, batched[0]))}; for many walkers use "
+            "jaxwalk.sweep, or jax.vmap over scalar walkers with throw=False"
+        )
     # No guess: `NO_GUESS`, which the compiled program replaces by the default
     # (as eager operations it would cost a dozen tiny compilations in a new
     # process; as `None` it would be a second program to compile).
     x0 = NO_GUESS if guess is None else as_guess(model, guess)
-    return model, x0, SolveOptions(period, tol, max_steps, integrator, root_finder)
+    return model, x0, opts
 
 
 def raise_if_failed(gait):

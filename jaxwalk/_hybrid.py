@@ -23,6 +23,7 @@ __all__ = [
     "WALKING",
     "Integrator",
     "StepRecord",
+    "check_integrator",
     "ground_reaction",
     "section_to_state",
     "step",
@@ -123,6 +124,16 @@ class Integrator(eqx.Module):
                 f"max_contact_angle must be an angle in (0, pi/2] rad (pi/2 turns the "
                 f"check off), got {angle.tolist()!r}"
             )
+        steps = self.max_steps
+        if (
+            isinstance(steps, bool)
+            or not isinstance(steps, int | np.integer)
+            or steps < 1
+        ):
+            raise ValueError(
+                f"max_steps must be a positive integer (solver steps per phase), got "
+                f"{steps!r}"
+            )
         arc = self.swing_foot_arc
         if arc is not None and not (
             isinstance(arc, int | float) and 0 <= arc <= jnp.pi / 2
@@ -145,6 +156,16 @@ class Integrator(eqx.Module):
         if self.stepsize_controller is not None:
             return self.stepsize_controller
         return diffrax.PIDController(rtol=self.rtol, atol=self.atol)
+
+
+def check_integrator(integrator):
+    """`TypeError` unless `integrator` is an `Integrator` (a solver object or name
+    goes inside one)."""
+    if not isinstance(integrator, Integrator):
+        raise TypeError(
+            "integrator must be a jaxwalk.Integrator, e.g. "
+            f"jaxwalk.Integrator(solver=diffrax.Tsit5()); got {integrator!r}"
+        )
 
 
 #: The integrator `walk` uses by default: Tsit5 at rtol = atol = 1e-9, about twice

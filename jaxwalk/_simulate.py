@@ -9,7 +9,7 @@ from jaxtyping import Array, Bool, Float
 from ._cache import cached
 from ._config import entry_point
 from ._gait import as_guess, canonical_model, horizontal_speed
-from ._hybrid import Integrator, StepRecord, step
+from ._hybrid import Integrator, StepRecord, check_integrator, step
 from ._misc import nan_where, next_power_of_two, on_host
 from ._results import RESULTS, first_failure
 
@@ -217,6 +217,7 @@ def simulate(
         raise ValueError(f"steps must be a positive integer, got {steps!r}")
     if not isinstance(samples, int | np.integer) or samples < 2:
         raise ValueError(f"samples must be an integer >= 2, got {samples!r}")
+    check_integrator(integrator)
     model = canonical_model(model)
     x0 = as_guess(model, state)
     steps, samples = int(steps), int(samples)

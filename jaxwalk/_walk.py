@@ -14,7 +14,7 @@ from ._batch import progress_bar, run_chunked, stack_models
 from ._cache import cached
 from ._config import entry_point
 from ._gait import as_guess, canonical_model, horizontal_speed
-from ._hybrid import WALKING, Integrator, step
+from ._hybrid import WALKING, Integrator, check_integrator, step
 from ._misc import nan_where, next_power_of_two, on_host
 from ._models._abstract import AbstractWalker
 from ._results import RESULTS
@@ -382,6 +382,7 @@ def walk(
 
     **Returns:** a `Walk` (batched if the inputs were).
     """
+    check_integrator(integrator)
     for name, v, lo in (("steps", steps, 2), ("max_period", max_period, 1)):
         if not isinstance(v, int | np.integer) or v < lo:
             raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")

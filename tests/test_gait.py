@@ -80,6 +80,28 @@ def test_bad_arguments_are_value_errors():
         jw.find_gait(model, guess=[0.2, -0.2])
     with pytest.raises(TypeError, match="expected a walker model"):
         jw.find_gait("walker")
+    # Options: checked before anything is traced, each naming what is wrong.
+    for bad, error, message in [
+        (dict(tol=-1.0), ValueError, "tol must be a positive finite number"),
+        (dict(tol=float("nan")), ValueError, "tol must be a positive finite number"),
+        (dict(max_steps=2.5), ValueError, r"max_steps \(Newton iterations\) must be"),
+        (dict(period=True), ValueError, "period must be a positive integer"),
+        (dict(integrator="dopri8"), TypeError, "integrator must be a jaxwalk.Integr"),
+        (dict(root_finder="newton"), TypeError, "root_finder must be None"),
+    ]:
+        with pytest.raises(error, match=message):
+            jw.find_gait(model, **bad)
+        with pytest.raises(error, match=message):
+            jw.sensitivity(model, **bad)
+    for call in (
+        lambda: jw.simulate(model, [0.2, -0.2, -0.02], integrator="dopri8"),
+        lambda: jw.walk(model, [0.2, -0.2, -0.02], steps=40, integrator="dopri8"),
+        lambda: jw.sweep(model, slope=[0.009, 0.0095], integrator="dopri8"),
+    ):
+        with pytest.raises(TypeError, match="integrator must be a jaxwalk.Integr"):
+            call()
+    with pytest.raises(ValueError, match="one walker at a time.*jaxwalk.sweep"):
+        jw.find_gait(jw.SimplestWalker(np.array([0.009, 0.01])))
 
 
 def test_readme_one_liner_prints_a_gait_without_enabling_x64():
@@ -138,6 +160,7 @@ def test_bad_integrator_options_are_refused_with_a_message():
         (dict(event_tol=float("nan")), "event_tol must be a positive tolerance"),
         (dict(time_bound=float("inf")), "time_bound must be a positive number"),
         (dict(rtol=[1e-9, 1e-9]), "rtol must be a positive"),
+        (dict(max_steps=0), "max_steps must be a positive integer"),
         (
             dict(max_contact_angle=2.0),
             r"max_contact_angle must be an angle in \(0, pi/2\]",
