@@ -55,6 +55,14 @@ class Axis(eqx.Module):
                 f"axis {self.name!r} needs a non-empty 1-D array of finite values; "
                 f"got shape {v.shape}."
             )
+        unique, counts = np.unique(v, return_counts=True)
+        if np.any(counts > 1):
+            # (A grid point twice is a wasted solve, and the warm starts extrapolate
+            # along the axis, which needs distinct values.)
+            raise ValueError(
+                f"axis {self.name!r} has the value {float(unique[counts > 1][0])!r} more than "
+                "once; give each value once."
+            )
 
 
 def _values(values):

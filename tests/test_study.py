@@ -106,6 +106,11 @@ def test_sweep_bad_input(gbt):
         jw.sweep(gbt, slope=[0.2], devices=64)
     with pytest.raises(ValueError, match="unknown gradient output"):
         jw.sweep(gbt, slope=[0.2], gradients=("sped",))
+    # A value twice (the warm starts extrapolate along the axis: 0/0 there).
+    with pytest.raises(ValueError, match="'slope' has the value 0.2 more than once"):
+        jw.sweep(gbt, slope=[0.19, 0.2, 0.2])
+    with pytest.raises(ValueError, match="'leg_length' has the value"):
+        jw.axes.leg_length([0.8, 0.8])
 
 
 # ------------------------------------------------------------------ derived axes
