@@ -30,6 +30,29 @@ __all__ = [
 ]
 
 
+def _check(model, phase, *states):
+    """`ValueError` unless `phase` is one of the model's and each state has its
+    coordinates (static facts: checked once, when traced)."""
+    n_phases = model.n_phases
+    if (
+        isinstance(phase, bool)
+        or not isinstance(phase, int)
+        or not 0 <= phase < n_phases
+    ):
+        raise ValueError(
+            f"phase must be an integer in [0, {n_phases}) for {type(model).__name__} "
+            f"({', '.join(model.phase_names)}), got {phase!r}"
+        )
+    n = model.n_dof_per_phase[phase]
+    for x in states:
+        if jnp.shape(x) != (n,):
+            raise ValueError(
+                f"phase {phase} ({model.phase_names[phase]}) of "
+                f"{type(model).__name__} has {n} coordinates: q and q̇ must have "
+                f"shape ({n},), got {jnp.shape(x)}"
+            )
+
+
 def _gravity(model):
     # Slope frame: x down the slope, y normal to it.
     return model.gravity * jnp.stack([jnp.sin(model.slope), -jnp.cos(model.slope)])
@@ -61,6 +84,7 @@ def energy_weights(model, phase):
 @eqx.filter_jit
 def energy(model, phase, q, qd):
     """Total mechanical energy `T + V`, J. Conserved in every continuous phase."""
+    _check(model, phase, q, qd)
     w = energy_weights(model, phase)
     return kinetic_energy(model, phase, q, qd, w) + potential_energy(model, phase, q, w)
 
@@ -110,6 +134,7 @@ def _manipulator_rows(model, phase, q, qd, weights):
 
 def mass_matrix(model, phase, q):
     """Mass matrix `M(q) = ∂²T/∂q̇²`, shape `(n, n)`."""
+    _check(model, phase, q)
     mass, _ = _equations(model, phase, q, jnp.zeros_like(q))
     return mass
 
@@ -192,6 +217,7 @@ def _rows(rows, model, phase, q, qd):
 
 def accelerations(model, phase, q, qd):
     """Generalised accelerations `q̈ = M⁻¹ f`, rad/s²."""
+    _check(model, phase, q, qd)
     mass, force = _equations(model, phase, q, qd)
     return solve_mass(model, phase, mass, force)
 
@@ -208,7 +234,15 @@ def impact(model, pre_phase, q, qd):
     sub-chain about its post-impact pivot (the new contact point for the whole
     walker, the hip for the swing leg), derived rather than written out.
     """
-    post_phase, swap, to_post = model.impact_plan(pre_phase)
+    _check(model, pre_phase, q, qd)
+    plan = model.impact_plan(pre_phase)
+    if plan is None:
+        ends = [p for p in range(model.n_phases) if model.impact_plan(p) is not None]
+        raise ValueError(
+            f"phase {pre_phase} of {type(model).__name__} ends without an impact; "
+            f"impacts end phases {ends}"
+        )
+    post_phase, swap, to_post = plan
     nu = to_post(q)
     _, (v, w) = jax.jvp(lambda q_: model.pose(pre_phase, q_), (q,), (qd,))
     if swap:

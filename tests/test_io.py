@@ -27,6 +27,8 @@ def test_round_trip_json_and_toml(tmp_path, gbt):
         ('{"thigh_mass": null}', "'thigh_mass' has no value"),
         ('{"model": "simplest"}', "'slope' has no value"),
         ('{"model": "biped"}', "'model' must be one of"),
+        ('{"model": ["simplest"]}', "'model' must be one of"),
+        ('{"preset": 3}', "'preset' must be one of"),
         ('{"thigh_mass": -2}', "thigh_mass > 0"),
         ("{not json", "is not valid JSON"),
         ("[1, 2]", "must hold a table"),

@@ -280,3 +280,20 @@ def test_closed_form_equals_the_derived_equations(model):
 
 def model_fields(model):
     return {f: getattr(model, f) for f in model.__dataclass_fields__}
+
+
+def test_building_blocks_check_phase_and_coordinates():
+    # The public mechanics functions take a phase and its coordinates; a phase the
+    # model lacks, or coordinates of another phase, are errors that say which (they
+    # silently returned an energy before).
+    m = jw.SimplestWalker(0.009)
+    q = jnp.array([0.2, -0.2])
+    with pytest.raises(ValueError, match=r"phase must be an integer in \[0, 2\)"):
+        jw.energy(m, 5, q, q)
+    with pytest.raises(ValueError, match=r"has 2 coordinates.*got \(3,\)"):
+        jw.energy(m, 0, jnp.zeros(3), jnp.zeros(3))
+    with pytest.raises(ValueError, match=r"has 2 coordinates"):
+        jw.mass_matrix(m, 1, jnp.zeros(1))
+    with pytest.raises(ValueError, match=r"ends without an impact; impacts end"):
+        jw.impact(m, 0, q, q)
+    assert np.isfinite(float(jw.energy(m, 0, q, q)))
