@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from jaxwalk._apps._cli import main
+from jaxwalk._apps._cli import _header, _parser, main
 
 
 def test_gait_default_is_the_gbt_walker(capsys):
@@ -26,7 +26,22 @@ def test_gait_json(capsys):
 def test_sensitivity_table(capsys):
     assert main(["sensitivity"]) == 0
     out = capsys.readouterr().out
+    assert out.startswith("KneedWalker (gb-female)\nd speed / d field")
     assert "foot_radius" in out and "elasticity" in out
+
+
+def test_text_answers_name_the_walker_and_its_units():
+    # A walker built from --body is labelled as such (it was the default preset's
+    # name); a dimensionless walker says what its "m" and "s" are.
+    import jaxwalk as jw
+
+    args = _parser().parse_args(["gait", "--body", "1.85,90,male"])
+    assert _header(args, jw.presets.gb_female()) == "KneedWalker (body 1.85,90,male)"
+    args = _parser().parse_args(["gait", "--model", "simplest"])
+    text = _header(args, jw.SimplestWalker(0.009))
+    assert text.splitlines()[1].startswith("units: dimensionless: lengths in leg")
+    args = _parser().parse_args(["gait"])
+    assert _header(args, jw.presets.gb_female()) == "KneedWalker (gb-female)"
 
 
 @pytest.mark.parametrize(

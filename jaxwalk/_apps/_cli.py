@@ -209,8 +209,7 @@ def _cmd_gait(args, model):
     if args.json:
         print(json.dumps(_gait_dict(gait), indent=2))
     else:
-        source = args.params or (args.preset if args.model == "kneed" else args.model)
-        print(f"{type(model).__name__} ({source})")
+        print(_header(args, model))
         print(gait)
     return 0 if gait.result == jw.RESULTS.successful else _no_gait(gait, args)
 
@@ -232,7 +231,7 @@ def _cmd_sensitivity(args, model):
     rows = [{"field": f, "derivative": d, "elasticity": e} for f, d, e in sens.table()]
     data = {"output": args.output, "value": float(sens.value), "rows": rows}
     _write_out(args, {"model": jw.model_to_dict(model), **data})
-    _print(args, data, sens)
+    _print(args, data, f"{_header(args, model)}\n{sens}")
     return 0
 
 
@@ -482,6 +481,21 @@ def _cmd_bifurcation(args, model):
         )
     _print(args, data, b)
     return 0
+
+
+def _header(args, model):
+    """The walker a text answer is about: its class, where it came from, and its
+    units when they are not SI."""
+    if args.params:
+        source = args.params
+    elif args.body:
+        source = f"body {args.body}"
+    else:
+        source = args.preset if args.model == "kneed" else args.model
+    line = f"{type(model).__name__} ({source})"
+    if model.units != "SI":
+        line += f"\nunits: {model.units} (read m, s and m/s below in these)"
+    return line
 
 
 def _print(args, data, text):

@@ -82,6 +82,9 @@ class AbstractWalker(eqx.Module):
     n_phases: eqx.AbstractClassVar[int]
     phase_names: eqx.AbstractClassVar[tuple[str, ...]]
     n_dof_per_phase: eqx.AbstractClassVar[tuple[int, ...]]
+    #: The units of the fields and of every result: `"SI"`, or what a dimensionless
+    #: walker measures lengths, times and speeds in.
+    units = "SI"
 
     def __check_init__(self):
         # Every walker: concrete parameters are checked at construction (a clear

@@ -29,6 +29,9 @@ class SimplestWalker(AbstractStiffLegWalker):
     slope: jax.Array = eqx.field(converter=as_field)
 
     kind = "simplest"
+    units = (
+        "dimensionless: lengths in leg lengths, times in sqrt(l/g), speeds in sqrt(g l)"
+    )
     n_phases = 2
     phase_names = ("early swing", "late swing")
     n_dof_per_phase = (2, 2)
