@@ -387,6 +387,10 @@ def _locate(model, args, tol, integrator, kind, key, y, t, ev, y_end, index):
         if not bool(ok):
             s = 0.5 * (s_lo + s_hi)
             y_s, ok, _ = _corrected(model, args, tol, integrator, y + s * t, t)
+        if not bool(ok):
+            # Not on the branch: its test function says nothing. Keep the last
+            # corrected point (the bracket's end at worst).
+            break
         ev_s = _evaluate(model, *args, tol, integrator, jnp.asarray(y_s))
         f_s = float(ev_s[key])
         best_y, best_ev = y_s, ev_s

@@ -357,3 +357,32 @@ def test_progress_bar_only_where_one_is_shown(monkeypatch):
     bar.close()
     monkeypatch.setenv("JAXWALK_NO_PROGRESS", "1")
     assert progress_bar(True, 5, desc="walk", unit="step") is None
+
+
+def test_locating_a_bifurcation_keeps_only_corrected_points(monkeypatch):
+    # The secant along the arc re-corrects each trial point onto the branch; a trial
+    # whose correction fails (twice: at the secant point, then the bisection point)
+    # is not a branch point, and must not be reported as the bifurcation. (Fakes for
+    # the compiled corrector and evaluator: a test function f = parameter - 0.3 on a
+    # straight branch.)
+    from jaxwalk import _continuation as c
+
+    def evaluate(model, *rest):
+        y = np.asarray(rest[-1])
+        return {"f": y[3] - 0.3, "multipliers": np.zeros(3)}
+
+    corrected = lambda model, args, tol, integ, y, t: (np.asarray(y), True, 1)  # noqa: E731
+    monkeypatch.setattr(c, "_evaluate", evaluate)
+    monkeypatch.setattr(c, "_corrected", corrected)
+    y, y_end, t = np.zeros(4), np.array([0.0, 0.0, 0.0, 1.0]), np.eye(4)[3]
+    args = (None, 2.0)  # the parameter's scale is args[1]
+
+    def locate():
+        ev = evaluate(None, y)
+        return c._locate(None, args, 1e-10, None, "fold", "f", y, t, ev, y_end, 7)
+
+    assert float(locate().value) == pytest.approx(0.6)  # 0.3 x scale 2
+    failed = lambda model, args, tol, integ, y, t: (np.full(4, np.nan), False, 20)  # noqa: E731
+    monkeypatch.setattr(c, "_corrected", failed)
+    point = locate()
+    assert float(point.value) == 2.0 and np.all(np.isfinite(point.state))
