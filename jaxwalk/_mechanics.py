@@ -13,6 +13,8 @@ model may hand over a closed form instead (`AbstractWalker.equations_of_motion`)
 which the tests check against the derived one.
 """
 
+import numbers
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -36,11 +38,11 @@ def _check(model, phase, *states):
     n_phases = model.n_phases
     if (
         isinstance(phase, bool)
-        or not isinstance(phase, int)
+        or not isinstance(phase, numbers.Integral)
         or not 0 <= phase < n_phases
     ):
         raise ValueError(
-            f"phase must be an integer in [0, {n_phases}) for {type(model).__name__} "
+            f"phase must be a Python int in [0, {n_phases}) for {type(model).__name__} "
             f"({', '.join(model.phase_names)}), got {phase!r}"
         )
     n = model.n_dof_per_phase[phase]

@@ -288,7 +288,7 @@ def test_building_blocks_check_phase_and_coordinates():
     # silently returned an energy before).
     m = jw.SimplestWalker(0.009)
     q = jnp.array([0.2, -0.2])
-    with pytest.raises(ValueError, match=r"phase must be an integer in \[0, 2\)"):
+    with pytest.raises(ValueError, match=r"phase must be a Python int in \[0, 2\)"):
         jw.energy(m, 5, q, q)
     with pytest.raises(ValueError, match=r"has 2 coordinates.*got \(3,\)"):
         jw.energy(m, 0, jnp.zeros(3), jnp.zeros(3))
