@@ -41,7 +41,7 @@ def errors_as_nan():
         return
     from equinox import _errors
 
-    old = getattr(_errors, "EQX_ON_ERROR", "raise")
+    old = _equinox_mode()
     _errors.EQX_ON_ERROR = "nan"
     try:
         yield

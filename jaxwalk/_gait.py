@@ -21,7 +21,7 @@ from ._hybrid import (
     ground_reaction,
     section_to_state,
 )
-from ._misc import nan_where
+from ._misc import nan_where, positive_int
 from ._models._abstract import AbstractWalker
 from ._models._validate import rules_ok
 from ._newton import DampedNewton
@@ -420,13 +420,6 @@ def _deflation(x, deflate):
     return 1.0 + jnp.where(on, d ** (-power), 0.0)
 
 
-def _count(name, k):
-    """A positive integer option as a Python int, or a `ValueError` naming it."""
-    if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 1:
-        raise ValueError(f"{name} must be a positive integer, got {k!r}")
-    return int(k)
-
-
 def _tolerance(t):
     if (
         isinstance(t, bool)
@@ -454,11 +447,13 @@ class SolveOptions(eqx.Module):
     part of the program, as plain Python numbers (`prepare` builds it from an entry
     point's arguments)."""
 
-    period: int = eqx.field(static=True, converter=functools.partial(_count, "period"))
+    period: int = eqx.field(
+        static=True, converter=functools.partial(positive_int, "period")
+    )
     tol: float = eqx.field(static=True, converter=_tolerance)
     max_steps: int = eqx.field(
         static=True,
-        converter=functools.partial(_count, "max_steps (Newton iterations)"),
+        converter=functools.partial(positive_int, "max_steps (Newton iterations)"),
     )
     integrator: Integrator
     root_finder: optx.AbstractRootFinder | None = eqx.field(static=True, default=None)

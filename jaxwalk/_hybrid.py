@@ -16,7 +16,7 @@ from ._mechanics import (
     impact,
     kinetic_energy,
 )
-from ._misc import as_field
+from ._misc import as_field, positive_int
 from ._results import RESULTS
 
 __all__ = [
@@ -124,16 +124,7 @@ class Integrator(eqx.Module):
                 f"max_contact_angle must be an angle in (0, pi/2] rad (pi/2 turns the "
                 f"check off), got {angle.tolist()!r}"
             )
-        steps = self.max_steps
-        if (
-            isinstance(steps, bool)
-            or not isinstance(steps, int | np.integer)
-            or steps < 1
-        ):
-            raise ValueError(
-                f"max_steps must be a positive integer (solver steps per phase), got "
-                f"{steps!r}"
-            )
+        positive_int("max_steps", self.max_steps, " (solver steps per phase)")
         arc = self.swing_foot_arc
         if arc is not None and not (
             isinstance(arc, int | float) and 0 <= arc <= jnp.pi / 2

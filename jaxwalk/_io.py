@@ -107,10 +107,6 @@ def base_model(kind="kneed", preset=None):
     """
     if not isinstance(kind, str) or kind not in MODELS:
         raise ValueError(f"'model' must be one of {', '.join(MODELS)}; got {kind!r}")
-    if preset is not None and not isinstance(preset, str):
-        raise ValueError(
-            f"'preset' must be one of {', '.join(PRESETS)}; got {preset!r}"
-        )
     if preset is None:
         preset = "gb-female" if kind == "kneed" else "none"
     if preset not in PRESETS or (kind != "kneed" and preset != "none"):

@@ -1,4 +1,5 @@
-"""Small tree helpers shared across the core (as optimistix's `_misc.py`)."""
+"""Small helpers shared across the core (as optimistix's `_misc.py`): tree masks,
+field converters, option checks, atomic file writes."""
 
 import os
 import tempfile
@@ -9,7 +10,14 @@ import jax.numpy as jnp
 import jax.tree_util as jtu
 import numpy as np
 
-__all__ = ["as_field", "nan_where", "next_power_of_two", "on_host", "write_text"]
+__all__ = [
+    "as_field",
+    "nan_where",
+    "next_power_of_two",
+    "on_host",
+    "positive_int",
+    "write_text",
+]
 
 
 def as_field(x):
@@ -54,6 +62,14 @@ def nan_where(ok, tree):
         return jnp.where(o, a, jnp.nan)
 
     return jtu.tree_map(mask, tree)
+
+
+def positive_int(name, k, note=""):
+    """`k` as a Python int if it is a positive integer (not a bool), else a
+    `ValueError`: "`name` must be a positive integer`note`, got `k`"."""
+    if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 1:
+        raise ValueError(f"{name} must be a positive integer{note}, got {k!r}")
+    return int(k)
 
 
 def write_text(path, text: str, *, force: bool = False):
