@@ -15,6 +15,12 @@ lock file beside the entry, the others wait for the entry and load it (a lock
 whose process is gone, or older than `LOCK_WAIT`, is taken over). An unreadable
 or stale file is rebuilt, never an error.
 
+Each file name carries a tag of the build that wrote it (the jaxwalk version and
+source digest, jax and jaxlib): a file of another build (an upgrade, an edited
+checkout) is never loaded, and once no process has loaded it for `STALE_AGE` it
+is deleted when a new program is stored. `jaxwalk cache clear --stale` deletes
+them all at once.
+
 Where it is: `$JAXWALK_CACHE_DIR`, else `$XDG_CACHE_HOME/jaxwalk`, else
 `~/.cache/jaxwalk` (subfolder `programs`). `JAXWALK_CACHE=0` turns it off (every
 call then traces and compiles as plain `jax.jit` does). `jaxwalk cache info` and
@@ -48,12 +54,23 @@ import numpy as np
 
 from ._config import errors_as_nan
 
-__all__ = ["cache_dir", "cache_enabled", "cache_entries", "cached", "clear_cache"]
+__all__ = [
+    "STALE_AGE",
+    "cache_dir",
+    "cache_enabled",
+    "cache_entries",
+    "cached",
+    "clear_cache",
+    "stale_entries",
+]
 
 #: Bump when the file layout changes: older files are then misses, not errors.
 _FORMAT = 1
 _SUFFIX = ".jwx"
 _LOCK = threading.Lock()
+#: A stored program of another build that no process has loaded for this long (s)
+#: is deleted when a new program is stored: 30 days.
+STALE_AGE = 30 * 86400.0
 
 
 def cache_dir() -> Path:
@@ -87,14 +104,32 @@ def cache_entries():
     return [(p, p.stat().st_size) for p in sorted(folder.glob("*" + _SUFFIX))]
 
 
-def clear_cache() -> int:
-    """Delete every stored program; returns how many files were removed."""
+def stale_entries(min_age=0.0):
+    """`(path, bytes)` of the stored programs of another build (another jaxwalk,
+    jax or jaxlib version, or edited source: never loaded by this one) that no
+    process has loaded for `min_age` seconds."""
+    now = time.time()
+    stale = []
+    for path, size in cache_entries():
+        parts = path.stem.rsplit("-", 2)
+        if (len(parts) == 3 and parts[1] == _build()) or path.name.startswith(".tmp-"):
+            continue
+        with contextlib.suppress(OSError):
+            if now - path.stat().st_mtime >= min_age:
+                stale.append((path, size))
+    return stale
+
+
+def clear_cache(*, stale=False) -> int:
+    """Delete every stored program (`stale`: only those of other builds,
+    `stale_entries`); returns how many files were removed."""
     n = 0
-    for path, _ in cache_entries():
+    for path, _ in stale_entries() if stale else cache_entries():
         with contextlib.suppress(OSError):
             path.unlink()
             n += 1
-    _MEMORY.clear()
+    if not stale:
+        _MEMORY.clear()
     return n
 
 
@@ -116,6 +151,18 @@ def source_digest(root):
 
 
 @functools.cache
+def _build():
+    """8 hex digits naming the code that traces the programs (file format, jaxwalk
+    version and source, jax, jaxlib): part of every stored file's name."""
+    from . import __version__
+
+    text = repr(
+        (_FORMAT, __version__, _source_digest(), jax.__version__, jaxlib.__version__)
+    )
+    return hashlib.sha256(text.encode()).hexdigest()[:8]
+
+
+@functools.cache
 def _machine():
     cpu = platform.processor() or platform.machine()
     try:
@@ -124,14 +171,8 @@ def _machine():
                 cpu += "|" + line.split(":", 1)[1].strip()
     except OSError:
         pass
-    from . import __version__
-
     return (
-        _FORMAT,
-        __version__,
-        _source_digest(),
-        jax.__version__,
-        jaxlib.__version__,
+        _build(),
         jax.default_backend(),
         str(jax.devices()[0].device_kind),
         jax.device_count(),
@@ -233,6 +274,8 @@ def _try_load(path):
             path.unlink()
         return None
     COUNTS["loaded"] += 1
+    with contextlib.suppress(OSError):
+        os.utime(path)  # last use, for `stale_entries`
     return entry
 
 
@@ -242,6 +285,9 @@ def _compile_and_store(fn, static, in_tree, avals, path):
     try:
         if path is not None:
             _store(path, compiled, out_shapes)
+            for stale, _ in stale_entries(STALE_AGE):
+                with contextlib.suppress(OSError):
+                    stale.unlink()
     except Exception:  # noqa: BLE001
         # A read-only or full disk, or a program that cannot be serialised (a
         # host callback traced in by a caller's own jit): it costs the next
@@ -365,7 +411,7 @@ def _static_repr(x):
 def _lookup(name, fn, static, in_tree, avals, key):
     text = repr((_machine(), key[1:4], [(a.shape, str(a.dtype)) for a in avals]))
     digest = hashlib.sha256(text.encode()).hexdigest()[:32]
-    path = cache_dir() / f"{name}-{digest}{_SUFFIX}"
+    path = cache_dir() / f"{name}-{_build()}-{digest}{_SUFFIX}"
     # A static argument known only by its address (a lambda, a closure, an object
     # without a repr of its own) names a program no other process can ask for: it
     # is compiled and kept in memory, not stored.

@@ -7,6 +7,7 @@ import platform
 import subprocess
 import sys
 import textwrap
+import time
 
 import jax
 import jax.numpy as jnp
@@ -96,16 +97,64 @@ def test_processes_share_programs_and_rebuild_corrupt_entries(tmp_path):
     assert last[1:] == (1, 0)  # the rebuilt entry is a good one
 
 
-def test_edited_source_is_a_different_key(tmp_path):
+def test_edited_source_is_a_different_key(tmp_path, monkeypatch):
     # An edited checkout (same version number) must not run programs traced from
-    # the old code: the key holds a digest of jaxwalk's source.
+    # the old code: the key's build tag holds a digest of jaxwalk's source.
     package = tmp_path / "jaxwalk"
     package.mkdir()
     (package / "_a.py").write_text("x = 1\n")
     before = _cache.source_digest(package)
     (package / "_a.py").write_text("x = 2\n")
-    assert _cache.source_digest(package) != before
-    assert _cache._source_digest() in _cache._machine()
+    after = _cache.source_digest(package)
+    assert after != before
+    assert _cache._build() in _cache._machine()
+    tags = set()
+    for digest in (before, after):
+        monkeypatch.setattr(_cache, "_source_digest", lambda d=digest: d)
+        tags.add(_cache._build.__wrapped__())
+    assert len(tags) == 2
+
+
+def test_programs_of_other_builds_are_pruned(tmp_path, monkeypatch):
+    # Files another build stored (an upgrade, an edited checkout; also files named
+    # before names carried the build) are never loaded by this one. Storing a
+    # program deletes those that no process loaded for STALE_AGE; `clear_cache(
+    # stale=True)` deletes them all, and nothing of this build's.
+    monkeypatch.setenv("JAXWALK_CACHE_DIR", str(tmp_path))
+    folder = _cache.cache_dir()
+    folder.mkdir(parents=True)
+    build = _cache._build()
+    other_build = "0" * 8 if build != "0" * 8 else "1" * 8
+    ours = folder / f"probe-{build}-{'a' * 32}.jwx"
+    old_other = folder / f"probe-{other_build}-{'b' * 32}.jwx"
+    recent_other = folder / f"probe-{other_build}-{'c' * 32}.jwx"
+    untagged = folder / f"probe-{'d' * 32}.jwx"
+    long_ago = time.time() - _cache.STALE_AGE - 3600
+    for path in (ours, old_other, recent_other, untagged):
+        path.write_bytes(b"program")
+    for path in (ours, old_other, untagged):
+        os.utime(path, (long_ago, long_ago))
+
+    def stale(age=0.0):
+        return {p.name for p, _ in _cache.stale_entries(age)}
+
+    assert stale() == {old_other.name, recent_other.name, untagged.name}
+    assert stale(_cache.STALE_AGE) == {old_other.name, untagged.name}
+    probe = _cache.cached("prune-probe")(lambda x: jnp.cos(x) + 1.0)
+    assert float(probe(jnp.zeros(2))[0]) == 2.0
+    names = {p.name for p in folder.glob("*.jwx")}
+    (stored,) = [folder / n for n in names if n.startswith(f"prune-probe-{build}-")]
+    assert names == {ours.name, recent_other.name, stored.name}
+    # A load marks the file used (its age counts from the last load).
+    os.utime(stored, (long_ago, long_ago))
+    for key in [k for k in _cache._MEMORY if k[0] == "prune-probe"]:
+        del _cache._MEMORY[key]
+    loaded = _cache.COUNTS["loaded"]
+    assert float(probe(jnp.zeros(2))[0]) == 2.0
+    assert _cache.COUNTS["loaded"] == loaded + 1
+    assert time.time() - stored.stat().st_mtime < 600
+    assert _cache.clear_cache(stale=True) == 1
+    assert {p.name for p in folder.glob("*.jwx")} == {ours.name, stored.name}
 
 
 def test_one_program_with_and_without_a_guess(garcia_gait):

@@ -135,7 +135,8 @@ def test_console_script_reuses_stored_programs(tmp_path, garcia_gait):
     """`python -m jaxwalk` (the console script) loads the gait program that another
     process stored (this session's, for `garcia_gait`: a simplest walker, the
     class `--model simplest` runs) instead of compiling it, in each of two runs,
-    which print the same gait; `cache info` lists it and `cache clear` removes it.
+    which print the same gait; `cache info` lists it, `cache clear --stale` removes
+    only another build's copy and `cache clear` removes it.
     (A process that compiles and stores, and a second that loads: tests/test_cache.py,
     on a small program.)"""
     import os
@@ -165,7 +166,20 @@ def test_console_script_reuses_stored_programs(tmp_path, garcia_gait):
     cache = [sys.executable, "-m", "jaxwalk", "cache"]
     info = subprocess.run(cache, env=env, capture_output=True, text=True)
     assert info.returncode == 0 and all(name in info.stdout for name in copied)
-    assert f"{len(copied)} program(s)" in info.stdout
+    assert (
+        f"{len(copied)} program(s)" in info.stdout and "other builds" not in info.stdout
+    )
+    # A program another build stored (here a copy under another build tag): listed
+    # as such, and `clear --stale` deletes it and nothing else.
+    name, build, digest = Path(copied[0]).stem.rsplit("-", 2)
+    other = f"{name}-{'0' * 8 if build != '0' * 8 else '1' * 8}-{digest}.jwx"
+    shutil.copy(tmp_path / "programs" / copied[0], tmp_path / "programs" / other)
+    info = subprocess.run(cache, env=env, capture_output=True, text=True)
+    assert "1 of them" in info.stdout and "from other builds" in info.stdout
+    stale = [*cache, "clear", "--stale"]
+    clear = subprocess.run(stale, env=env, capture_output=True, text=True)
+    assert "removed 1 stored program(s) of other builds" in clear.stdout
+    assert sorted(p.name for p in (tmp_path / "programs").iterdir()) == copied
     clear = subprocess.run([*cache, "clear"], env=env, capture_output=True, text=True)
     assert clear.returncode == 0
     assert f"removed {len(copied)} stored program" in clear.stdout

@@ -792,8 +792,9 @@ def _cmd_cache(args):
     from .. import _cache
 
     if args.action == "clear":
-        n = _cache.clear_cache()
-        print(f"removed {n} stored program(s) from {_cache.cache_dir()}")
+        n = _cache.clear_cache(stale=args.stale)
+        which = " of other builds" if args.stale else ""
+        print(f"removed {n} stored program(s){which} from {_cache.cache_dir()}")
         return 0
     entries = _cache.cache_entries()
     state = (
@@ -806,6 +807,15 @@ def _cmd_cache(args):
     print(f"{len(entries)} program(s), {total / 2**20:.1f} MiB")
     for path, size in entries:
         print(f"  {path.name}  {size / 2**20:.1f} MiB")
+    stale = _cache.stale_entries()
+    if stale:
+        days = _cache.STALE_AGE / 86400
+        print(
+            f"{len(stale)} of them ({sum(s for _, s in stale) / 2**20:.1f} MiB) from "
+            "other builds (another jaxwalk, jax or jaxlib, or edited source), never "
+            f"loaded by this one: deleted once unused for {days:.0f} days, or now "
+            "by `jaxwalk cache clear --stale`"
+        )
     return 0
 
 
@@ -1043,6 +1053,11 @@ def _parser():
         shared=False,
     )
     ch.add_argument("action", nargs="?", choices=("info", "clear"), default="info")
+    ch.add_argument(
+        "--stale",
+        action="store_true",
+        help="clear: only the programs of other builds (old versions, edited source)",
+    )
     for command in sub.choices.values():
         # The example under each command's --help stays one copyable line.
         command.formatter_class = argparse.RawDescriptionHelpFormatter
