@@ -245,3 +245,20 @@ def test_traced_calls_bypass_the_cache(gbt):
         )
     assert _cache.COUNTS["compiled"] == before["compiled"]
     assert np.allclose(np.asarray(speeds), 1.405417, atol=1e-6)
+
+
+def test_stored_programs_carry_no_debug_info(tmp_path, monkeypatch):
+    # Source locations and operation names are about half of a stored gait
+    # program and change nothing it computes: they are stripped before the
+    # compile. (A program's answers stored and traced: the test above.)
+    monkeypatch.setenv("JAXWALK_CACHE_DIR", str(tmp_path))
+
+    def strip_probe(x):
+        return jnp.cumsum(jnp.sin(x)) * 2.0
+
+    probe = _cache.cached("strip-probe")(strip_probe)
+    assert np.allclose(probe(jnp.arange(8.0)), strip_probe(jnp.arange(8.0)))
+    (path,) = _cache.cache_dir().glob("strip-probe-*.jwx")
+    blob = path.read_bytes()
+    assert b"strip_probe" not in blob and b"test_cache.py" not in blob
+    assert b"cumsum" not in blob  # an operation's name
