@@ -32,7 +32,9 @@ callbacks) cannot be stored, so the stored programs are traced with equinox's
 solve in an event-time derivative) gives NaN, which the gait verification turns
 into a result code, as the `throw=False` results promise. If you set `EQX_ON_ERROR`
 yourself, jaxwalk respects it and does not use the cache. Calls inside `jit`,
-`vmap` or autodiff (traced arguments) always take the plain traced path.
+`vmap` or autodiff (traced arguments) always take the plain traced path. A stored
+program is compiled without its debug information (source locations, operation
+names: half of the file), so a profiler shows its kernels by XLA's names only.
 """
 
 import contextlib
