@@ -24,7 +24,10 @@ them all at once.
 Where it is: `$JAXWALK_CACHE_DIR`, else `$XDG_CACHE_HOME/jaxwalk`, else
 `~/.cache/jaxwalk` (subfolder `programs`). `JAXWALK_CACHE=0` turns it off (every
 call then traces and compiles as plain `jax.jit` does). `jaxwalk cache info` and
-`jaxwalk cache clear` inspect and empty it.
+`jaxwalk cache clear` inspect and empty it. Files are created with the user's
+umask (usually readable by all, writable by the owner): a store shared between
+users runs programs the others compiled, so share one only among people who trust
+each other, as with any cache of executables.
 
 What it changes: nothing in JAX's configuration. Equinox's runtime checks (host
 callbacks) cannot be stored, so the stored programs are traced with equinox's
@@ -43,7 +46,7 @@ import hashlib
 import os
 import pickle
 import platform
-import tempfile
+import secrets
 import threading
 import time
 from pathlib import Path
@@ -275,7 +278,11 @@ def _store(path, compiled, out_shapes):
     payload, in_tree, out_tree = serialize_executable.serialize(compiled)
     blob = pickle.dumps((_FORMAT, payload, in_tree, out_tree, _skeleton(out_shapes)))
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=_SUFFIX)
+    # Created like any file the user writes (mode 0666 less the umask, usually
+    # 0644), not mkstemp's 0600: a store shared through `JAXWALK_CACHE_DIR` is then
+    # readable by whoever the folder lets in.
+    tmp = path.parent / f".tmp-{secrets.token_hex(8)}{_SUFFIX}"
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(blob)

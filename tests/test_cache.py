@@ -1,6 +1,6 @@
 """The stored-program cache: a second process loads instead of compiling, a corrupt
 entry is rebuilt, two processes that miss at once compile once (the other waits
-for the file), and a stored program gives the traced program's numbers."""
+for the file), entries are created with the user's umask, and a stored program gives the traced program's numbers."""
 
 import os
 import platform
@@ -25,7 +25,8 @@ from jaxwalk._gait import prepare, solve_gait
 #: are tested by tests/test_cli.py, its numbers below.)
 CHILD = textwrap.dedent(
     """
-    import sys, time
+    import os, sys, time
+    os.umask(0o022)  # a common umask: the entry should come out 0644
     import jax.numpy as jnp
     from jaxwalk import _cache
 
@@ -83,6 +84,8 @@ def test_processes_share_programs_and_rebuild_corrupt_entries(tmp_path):
     assert sorted(o[1:] for o in outs) == [(0, 1), (1, 0)]
     (entry,) = programs.glob("probe-*.jwx")
     assert not list(programs.glob(".tmp-*")) and not list(programs.glob("*.lock"))
+    # Created with the umask, like any user file (readable in a shared store).
+    assert entry.stat().st_mode & 0o777 == 0o644
     (again,) = _child(tmp_path)
     assert again == (outs[0][0], 1, 0)  # a later process loads, no compile
     # A corrupt entry (e.g. a disk filled mid-write elsewhere), and the lock of a
