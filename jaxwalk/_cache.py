@@ -70,7 +70,7 @@ __all__ = [
 ]
 
 #: Bump when the file layout changes: older files are then misses, not errors.
-_FORMAT = 1
+_FORMAT = 2
 _SUFFIX = ".jwx"
 _LOCK = threading.Lock()
 #: A stored program of another build that no process has loaded for this long (s)
@@ -193,10 +193,17 @@ COUNTS = {"loaded": 0, "compiled": 0}
 
 
 class _Entry:
-    __slots__ = ("compiled", "out_tree")
+    __slots__ = ("compiled", "out_tree", "devices")
 
     def __init__(self, compiled, out_tree):
         self.compiled, self.out_tree = compiled, out_tree
+        self.devices = _devices(compiled)
+
+
+def _devices(compiled):
+    """The devices `compiled` runs on (those of its input and output shardings)."""
+    shardings = jtu.tree_leaves((compiled.input_shardings, compiled.output_shardings))
+    return frozenset(d for s in shardings for d in s.device_set)
 
 
 def _skeleton(tree):
@@ -265,10 +272,16 @@ def _load(path):
 
     _bind_lapack()
     with open(path, "rb") as f:
-        version, payload, in_tree, out_tree, skeleton = pickle.load(f)
+        version, payload, in_tree, out_tree, skeleton, device_ids = pickle.load(f)
     if version != _FORMAT:
         raise ValueError("stale entry")
-    compiled = serialize_executable.deserialize_and_load(payload, in_tree, out_tree)
+    # On the devices it was compiled for: by default jax loads a program onto every
+    # local device, and a one-device program then refuses its arguments wherever
+    # `XLA_FLAGS=--xla_force_host_platform_device_count=N` gives several.
+    by_id = {d.id: d for d in jax.devices()}
+    compiled = serialize_executable.deserialize_and_load(
+        payload, in_tree, out_tree, execution_devices=[by_id[i] for i in device_ids]
+    )
     return _Entry(compiled, jtu.tree_structure(skeleton))
 
 
@@ -276,7 +289,10 @@ def _store(path, compiled, out_shapes):
     from jax.experimental import serialize_executable
 
     payload, in_tree, out_tree = serialize_executable.serialize(compiled)
-    blob = pickle.dumps((_FORMAT, payload, in_tree, out_tree, _skeleton(out_shapes)))
+    device_ids = sorted(d.id for d in _devices(compiled))
+    blob = pickle.dumps(
+        (_FORMAT, payload, in_tree, out_tree, _skeleton(out_shapes), device_ids)
+    )
     path.parent.mkdir(parents=True, exist_ok=True)
     # Created like any file the user writes (mode 0666 less the umask, usually
     # 0644), not mkstemp's 0600: a store shared through `JAXWALK_CACHE_DIR` is then
@@ -403,6 +419,15 @@ def _bypass(leaves):
     return False
 
 
+def _elsewhere(leaves, devices):
+    # An array the caller committed to another device than the program's (with
+    # several devices): the traced path, which compiles for that device.
+    for x in leaves:
+        if getattr(x, "committed", False) and x.sharding.device_set != devices:
+            return True
+    return False
+
+
 def cached(name):
     """Decorator: run `fn` (a pure JAX function of pytrees) from stored executables
     when called with concrete arguments; see the module docstring."""
@@ -421,6 +446,8 @@ def cached(name):
             entry = _MEMORY.get(key)
             if entry is None:
                 entry = _lookup(name, fn, static, in_tree, avals, key)
+            if _elsewhere(leaves, entry.devices):
+                return fn(*args, **kwargs)
             out = entry.compiled(*leaves)
             return jtu.tree_unflatten(entry.out_tree, out)
 

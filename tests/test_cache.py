@@ -1,6 +1,7 @@
 """The stored-program cache: a second process loads instead of compiling, a corrupt
 entry is rebuilt, two processes that miss at once compile once (the other waits
-for the file), entries are created with the user's umask, and a stored program gives the traced program's numbers."""
+for the file), entries are created with the user's umask, load where several
+devices are visible, and a stored program gives the traced program's numbers."""
 
 import os
 import platform
@@ -98,6 +99,53 @@ def test_processes_share_programs_and_rebuild_corrupt_entries(tmp_path):
     assert entry.stat().st_size > 100 and not lock.exists()
     (last,) = _child(tmp_path)
     assert last[1:] == (1, 0)  # the rebuilt entry is a good one
+
+
+#: A child with two CPU devices: the probe program on the first device, then on
+#: an array the caller committed to the second.
+TWO_DEVICES = textwrap.dedent(
+    """
+    import os
+    os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=2"
+    import jax, jax.numpy as jnp
+    from jaxwalk import _cache
+
+    @_cache.cached("probe")
+    def probe(x):
+        return jnp.cumsum(jnp.sin(x)) * 2.0
+
+    x = jnp.arange(8.0)
+    a = probe(x)
+    b = probe(jax.device_put(x, jax.devices()[1]))
+    print(repr(float(a[-1])), repr(float(b[-1])), *[d.id for d in b.devices()],
+          _cache.COUNTS["loaded"], _cache.COUNTS["compiled"])
+    """
+)
+
+
+def test_programs_load_where_several_devices_are_visible(tmp_path):
+    # jax loads a deserialised program onto every local device unless told; a
+    # one-device program then refused its arguments in any later process with
+    # several devices. It loads onto the device it was compiled for, and an
+    # array committed to another device takes the traced path (no error).
+    env = dict(os.environ, JAXWALK_CACHE_DIR=str(tmp_path))
+    env.pop("EQX_ON_ERROR", None)
+    env.pop("XLA_FLAGS", None)
+    outs = []
+    for _ in range(2):
+        p = subprocess.run(
+            [sys.executable, "-c", TWO_DEVICES],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert p.returncode == 0, p.stderr[-3000:]
+        outs.append(p.stdout.split())
+    first, second = outs
+    assert first[0] == first[1] == second[0] == second[1]
+    assert first[2:] == ["1", "0", "1"]  # on device 1; compiled and stored
+    assert second[2:] == ["1", "1", "0"]  # on device 1; loaded, nothing compiled
 
 
 def test_edited_source_is_a_different_key(tmp_path, monkeypatch):
