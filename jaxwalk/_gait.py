@@ -633,7 +633,7 @@ def find_fixed_point(model, x0, opts, plan="auto"):
     blank = jtu.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), shapes)
 
     def body(carry):
-        i, start, root, best, first_out, found, stop, strides, used = carry
+        i, start, root, kept, stop, strides, used = carry
         j = jnp.minimum(i, n_retry)
         kick = jnp.where(
             jnp.arange(x0.shape[0]) == jnp.abs(beside[j]) - 1,
@@ -649,8 +649,9 @@ def find_fixed_point(model, x0, opts, plan="auto"):
         in_homotopy = i >= h0
         ok = (~in_homotopy | (i == last)) & verified(out)
         converged = RESULTS.promote(out[3]) == RESULTS.successful
-        first_out = where(i == first, out, first_out)
-        best = where(ok, out, best)
+        # The first attempt's outputs, unless a later one verifies (which ends
+        # the loop): one carried copy, one select per leaf.
+        kept = where(ok | (i == first), out, kept)
         code = jnp.where(
             i == 0,
             FROM_GUESS,
@@ -676,9 +677,7 @@ def find_fixed_point(model, x0, opts, plan="auto"):
             nxt,
             out[0],
             root,
-            best,
-            first_out,
-            found | ok,
+            kept,
             stop,
             strides + out[4],
             used,
@@ -689,16 +688,12 @@ def find_fixed_point(model, x0, opts, plan="auto"):
         x0,
         x0,
         blank,
-        blank,
-        jnp.asarray(False),
         jnp.asarray(False),
         jnp.asarray(0),
         jnp.asarray(0),
     )
-    _, _, _, best, first_out, found, _, strides, used = jax.lax.while_loop(
-        lambda c: ~c[6], body, init
-    )
-    x, jac, aux, result, _ = where(found, best, first_out)
+    _, _, _, kept, _, strides, used = jax.lax.while_loop(lambda c: ~c[4], body, init)
+    x, jac, aux, result, _ = kept
     return x, jac, aux, result, used, strides
 
 
