@@ -43,6 +43,7 @@ names: half of the file), so a profiler shows its kernels by XLA's names only.
 import contextlib
 import functools
 import hashlib
+import logging
 import os
 import pickle
 import platform
@@ -68,6 +69,10 @@ __all__ = [
     "clear_cache",
     "stale_entries",
 ]
+
+#: Says (at INFO) when a program is compiled for want of a stored one, and how long
+#: it took: silent unless an application shows INFO (the CLI does on a terminal).
+_log = logging.getLogger(__name__)
 
 #: Bump when the file layout changes: older files are then misses, not errors.
 _FORMAT = 2
@@ -326,9 +331,15 @@ def _try_load(path):
     return entry
 
 
-def _compile_and_store(fn, static, in_tree, avals, path):
+def _compile_and_store(name, fn, static, in_tree, avals, path):
+    where = "for this process" if path is None else f"then stored in {path.parent}"
+    _log.info(
+        "compiling the %s program (once per machine and version, %s)", name, where
+    )
+    start = time.perf_counter()
     compiled, out_shapes = _compile(fn, static, in_tree, avals)
     COUNTS["compiled"] += 1
+    _log.info("compiled the %s program in %.1f s", name, time.perf_counter() - start)
     try:
         if path is not None:
             _store(path, compiled, out_shapes)
@@ -482,9 +493,9 @@ def _lookup(name, fn, static, in_tree, avals, key):
         with _compile_lock(path):
             entry = _try_load(path)
             if entry is None:
-                entry = _compile_and_store(fn, static, in_tree, avals, path)
+                entry = _compile_and_store(name, fn, static, in_tree, avals, path)
     elif entry is None:
-        entry = _compile_and_store(fn, static, in_tree, avals, None)
+        entry = _compile_and_store(name, fn, static, in_tree, avals, None)
     with _LOCK:
         _MEMORY[key] = entry
     return entry

@@ -3,8 +3,11 @@ entry is rebuilt, two processes that miss at once compile once (the other waits
 for the file), entries are created with the user's umask, load where several
 devices are visible, and a stored program gives the traced program's numbers."""
 
+import io
+import logging
 import os
 import platform
+import re
 import subprocess
 import sys
 import textwrap
@@ -206,6 +209,40 @@ def test_programs_of_other_builds_are_pruned(tmp_path, monkeypatch):
     assert time.time() - stored.stat().st_mtime < 600
     assert _cache.clear_cache(stale=True) == 1
     assert {p.name for p in folder.glob("*.jwx")} == {ours.name, stored.name}
+
+
+def test_a_compile_is_announced_and_a_load_is_not(tmp_path, monkeypatch, caplog):
+    # The store logs (INFO) each program it compiles for want of a stored one and
+    # how long that took; the CLI prints them on a terminal.
+    from jaxwalk._apps import _cli
+
+    monkeypatch.setenv("JAXWALK_CACHE_DIR", str(tmp_path))
+    probe = _cache.cached("note-probe")(lambda x: jnp.tan(x) * 3.0)
+    caplog.set_level(logging.INFO, logger="jaxwalk._cache")
+    probe(jnp.ones(3))
+    notes = [r.getMessage() for r in caplog.records]
+    assert len(notes) == 2, notes
+    assert notes[0].startswith("compiling the note-probe program")
+    assert str(_cache.cache_dir()) in notes[0]
+    assert re.fullmatch(r"compiled the note-probe program in \d+\.\d s", notes[1])
+    caplog.clear()
+    for key in [k for k in _cache._MEMORY if k[0] == "note-probe"]:
+        del _cache._MEMORY[key]
+    probe(jnp.ones(3))  # loaded from the file: nothing to say
+    assert caplog.records == []
+    # The CLI's handler: one per process, the store's notes as `jaxwalk: ...`.
+    log = logging.getLogger("jaxwalk._cache")
+    before, level = list(log.handlers), log.level
+    stream = io.StringIO()
+    try:
+        _cli._announce_compiles(stream)
+        _cli._announce_compiles(io.StringIO())
+        assert len(log.handlers) == len(before) + 1
+        log.info("compiling the x program")
+        assert stream.getvalue() == "jaxwalk: compiling the x program\n"
+    finally:
+        log.handlers[:] = before
+        log.setLevel(level)
 
 
 def test_one_program_with_and_without_a_guess(garcia_gait):

@@ -8,6 +8,7 @@ import argparse
 import contextlib
 import dataclasses
 import json
+import logging
 import os
 import sys
 
@@ -1064,9 +1065,26 @@ def _parser():
     return p
 
 
+def _announce_compiles(stream):
+    """Print the program store's notes (a program compiled for want of a stored
+    one, and how long it took) on `stream`: a first run waits 15-50 s on a compile
+    and should say so. Once a process."""
+    log = logging.getLogger("jaxwalk._cache")
+    if any(getattr(h, "_jaxwalk_cli", False) for h in log.handlers):
+        return
+    handler = logging.StreamHandler(stream)
+    handler.setFormatter(logging.Formatter("jaxwalk: %(message)s"))
+    handler._jaxwalk_cli = True
+    log.addHandler(handler)
+    log.setLevel(logging.INFO)
+
+
 def main(argv=None):
     """Entry point of the `jaxwalk` console script; returns the exit code."""
     args = _parser().parse_args(argv)
+    # On a terminal, as the progress bars (`JAXWALK_NO_PROGRESS` silences both).
+    if sys.stderr.isatty() and not os.environ.get("JAXWALK_NO_PROGRESS"):
+        _announce_compiles(sys.stderr)
     if getattr(args, "period", 1) < 1:
         print("jaxwalk: error: --period must be >= 1", file=sys.stderr)
         return 2
