@@ -162,7 +162,9 @@ def sweep(
     `jaxwalk.OUTPUTS` (add `"spectral_radius"` for the stability gradient, computed
     point by point with `sensitivity`'s program);
     `batch_size`: points per compiled batch (a multiple of the device count);
-    `devices`: shard each batch across this many devices (default all);
+    `devices`: shard each batch across this many devices (default all; a CPU is
+    one device unless `XLA_FLAGS=--xla_force_host_platform_device_count=N` is set
+    before jax is imported, which runs a sweep on more than one core);
     `progress`: show a progress bar (`None`: only on a terminal);
     `strategy`: as in `find_gait`; the default `"nearby"` is `"auto"` without the
     retries from the guess, whose deflation can leave the gait family that the
