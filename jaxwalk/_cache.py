@@ -430,6 +430,14 @@ def _bypass(leaves):
     return False
 
 
+def _default_device():
+    # Where `jit` puts a program whose arguments are not committed anywhere.
+    device = jax.config.jax_default_device
+    if device is None:
+        return jax.devices()[0]
+    return jax.devices(device)[0] if isinstance(device, str) else device
+
+
 def _elsewhere(leaves, devices):
     # An array the caller committed to another device than the program's (with
     # several devices): the traced path, which compiles for that device.
@@ -456,6 +464,10 @@ def cached(name):
             key = (name, in_tree, static_tree, statics, avals)
             entry = _MEMORY.get(key)
             if entry is None:
+                # (A program compiles for the default device: not worth compiling
+                # and storing for a call that will not run it.)
+                if _elsewhere(leaves, frozenset([_default_device()])):
+                    return fn(*args, **kwargs)
                 entry = _lookup(name, fn, static, in_tree, avals, key)
             if _elsewhere(leaves, entry.devices):
                 return fn(*args, **kwargs)

@@ -120,7 +120,10 @@ TWO_DEVICES = textwrap.dedent(
     x = jnp.arange(8.0)
     a = probe(x)
     b = probe(jax.device_put(x, jax.devices()[1]))
+    # A first call with its array on the second device: nothing compiled or stored.
+    c = probe(jax.device_put(jnp.arange(5.0), jax.devices()[1]))
     print(repr(float(a[-1])), repr(float(b[-1])), *[d.id for d in b.devices()],
+          *[d.id for d in c.devices()], repr(float(c[-1])),
           _cache.COUNTS["loaded"], _cache.COUNTS["compiled"])
     """
 )
@@ -147,8 +150,12 @@ def test_programs_load_where_several_devices_are_visible(tmp_path):
         outs.append(p.stdout.split())
     first, second = outs
     assert first[0] == first[1] == second[0] == second[1]
-    assert first[2:] == ["1", "0", "1"]  # on device 1; compiled and stored
-    assert second[2:] == ["1", "1", "0"]  # on device 1; loaded, nothing compiled
+    # (float32: the child leaves x64 off.)
+    reference = 2.0 * np.cumsum(np.sin(np.arange(5.0)))[-1]
+    assert first[4] == second[4] and abs(float(first[4]) - reference) < 1e-5
+    # On device 1 (both calls); compiled and stored once, then loaded.
+    assert first[2:4] + first[5:] == ["1", "1", "0", "1"]
+    assert second[2:4] + second[5:] == ["1", "1", "1", "0"]
 
 
 def test_edited_source_is_a_different_key(tmp_path, monkeypatch):
