@@ -21,9 +21,7 @@ from ._continuation import switch_branch as switch_branch
 from ._design import Design as Design
 from ._design import fastest_stable as fastest_stable
 from ._distributed import sweep_across_processes as sweep_across_processes
-from ._find import STRATEGIES as STRATEGIES
 from ._find import find_gait as find_gait
-from ._gait import STRATEGY_NAMES as STRATEGY_NAMES
 from ._gait import Gait as Gait
 from ._hybrid import WALKING as WALKING
 from ._hybrid import Integrator as Integrator
@@ -47,6 +45,10 @@ from ._sensitivity import Sensitivity as Sensitivity
 from ._sensitivity import sensitivity as sensitivity
 from ._simulate import Simulation as Simulation
 from ._simulate import simulate as simulate
+from ._strategies import STRATEGIES as STRATEGIES
+from ._strategies import STRATEGY_NAMES as STRATEGY_NAMES
+from ._strategies import Found as Found
+from ._strategies import Strategy as Strategy
 from ._sweep import Sweep as Sweep
 from ._sweep import sweep as sweep
 from ._walk import Walk as Walk

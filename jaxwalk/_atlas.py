@@ -16,6 +16,7 @@ exact curves, not the grid's staircase.
 import equinox as eqx
 import numpy as np
 
+from ._arguments import canonical_model
 from ._axes import as_axis, measure
 from ._boundary import (
     BOUNDARY_KINDS,
@@ -25,7 +26,6 @@ from ._boundary import (
 )
 from ._config import entry_point
 from ._continuation import BranchPoint, complex_pair
-from ._gait import canonical_model
 from ._hybrid import Integrator
 from ._results import code
 from ._sweep import Sweep, sweep

@@ -18,10 +18,11 @@ fraction in the basin with a binomial confidence interval.
 import equinox as eqx
 import numpy as np
 
+from ._arguments import canonical_model
 from ._config import entry_point
 from ._find import find_gait
-from ._gait import Gait, canonical_model
-from ._hybrid import WALKING, Integrator
+from ._gait import Gait
+from ._integrator import WALKING, Integrator
 from ._walk import walk
 
 __all__ = [

@@ -32,6 +32,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._arguments import canonical_model
 from ._axes import as_axis, measure, program_apply
 from ._cache import cached
 from ._config import entry_point
@@ -47,10 +48,10 @@ from ._continuation import (
     null_tangent,
     test_function,
 )
-from ._gait import canonical_model, stride_outputs, verify_gait
+from ._gait import verify_gait
 from ._hybrid import Integrator
 from ._results import RESULTS, is_successful
-from ._stride import stride_power
+from ._stride import stride_outputs, stride_power
 
 __all__ = [
     "BOUNDARY_KINDS",

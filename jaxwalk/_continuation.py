@@ -18,20 +18,15 @@ import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
+from ._arguments import canonical_model
 from ._axes import DERIVED, SetField, measure, program_apply
 from ._cache import cached
 from ._config import entry_point
 from ._find import find_gait
-from ._gait import (
-    Gait,
-    canonical_model,
-    finite_residual,
-    stride_outputs,
-    verify_gait,
-)
+from ._gait import Gait, verify_gait
 from ._hybrid import Integrator
 from ._results import is_successful
-from ._stride import stride_power
+from ._stride import finite_residual, stride_outputs, stride_power
 
 __all__ = [
     "Branch",

@@ -32,11 +32,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._arguments import canonical_model
 from ._axes import as_axis, measure
 from ._config import entry_point
-from ._gait import Gait, canonical_model, flatten_fields, multiplier_derivatives
-from ._hybrid import Integrator
+from ._gait import Gait, multiplier_derivatives
+from ._integrator import Integrator
 from ._sensitivity import sensitivity
+from ._stride import flatten_fields
 
 __all__ = ["ACTIVE", "Design", "fastest_stable"]
 
@@ -341,11 +343,20 @@ def _check(model, bounds, start, max_radius):
     return axes
 
 
-def _kkt(grad, u, radius_normal):
-    """`(active, multipliers, relative residual)` of a maximum of a function with
-    gradient `grad` (in `u`) over the box, and `radius_normal` (`∇ρ` in `u`, or
-    `None`) the active radius limit's normal. `active`: an index `i` (upper bound),
-    `-1 - i` (lower bound) or `None` (the radius)."""
+class _KKT(eqx.Module):
+    """The first-order optimality conditions at a box maximum: the `active`
+    constraints (an index `i`: upper bound, `-1 - i`: lower bound, `None`: the
+    radius), their `multipliers`, and the stationarity `residual` (relative)."""
+
+    active: list
+    multipliers: np.ndarray
+    residual: float
+
+
+def _kkt(grad, u, radius_normal) -> _KKT:
+    """`_KKT` of a maximum of a function with gradient `grad` (in `u`) over the
+    box, and `radius_normal` (`∇ρ` in `u`, or `None`) the active radius limit's
+    normal."""
     n = u.size
     active, normals = [], []
     for i in range(n):
@@ -357,10 +368,10 @@ def _kkt(grad, u, radius_normal):
         active.append(None), normals.append(radius_normal)
     norm = np.linalg.norm(grad)
     if not normals:
-        return active, np.zeros(0), 1.0 if norm > 0 else 0.0
+        return _KKT(active, np.zeros(0), 1.0 if norm > 0 else 0.0)
     a = np.stack(normals, axis=1)
     mu, *_ = np.linalg.lstsq(a, grad, rcond=None)
-    return active, mu, float(np.linalg.norm(grad - a @ mu) / max(norm, 1e-300))
+    return _KKT(active, mu, float(np.linalg.norm(grad - a @ mu) / max(norm, 1e-300)))
 
 
 @entry_point
@@ -479,7 +490,7 @@ def fastest_stable(
         # A maximum of v; the radius limit is active within ACTIVE of it.
         on_limit = limit is not None and pt.rho >= limit - ACTIVE
         normal = pt.drho * width if on_limit else None
-        index, mu, residual = _kkt(pt.dv * width, pt.u, normal)
+        kkt = _kkt(pt.dv * width, pt.u, normal)
     else:
         # No stable design found: the least spectral radius in the box, a
         # maximum of -ρ.
@@ -493,7 +504,8 @@ def fastest_stable(
             f"no design in the bounds has spectral radius ≤ {limit:g}; the least "
             f"found is {pt.rho:.6g} ({res.message})"
         )
-        index, mu, residual = _kkt(-pt.drho * width, pt.u, None)
+        kkt = _kkt(-pt.drho * width, pt.u, None)
+    index, mu, residual = kkt.active, kkt.multipliers, kkt.residual
     # Out of u: a bound's multiplier per unit of p; the radius's is per unit of ρ
     # already (its normal is ∇ρ in u).
     mu = mu / np.array(

@@ -3,9 +3,9 @@ gets the whole table."""
 
 import numpy as np
 
+from ._arguments import canonical_model
 from ._axes import as_axis
 from ._config import entry_point
-from ._gait import canonical_model
 from ._results import code
 from ._sweep import sweep
 

@@ -1,7 +1,7 @@
 """Finding gaits: `find_gait` and its strategies.
 
-Inside the compiled gait program (`_gait.find_fixed_point`, traceable, per point
-under `vmap`): Newton from the guess, the retries from the guess (`_gait.RETRIES`),
+Inside the compiled gait program (`find_fixed_point`, traceable, per point
+under `vmap`): Newton from the guess, the retries from the guess (`RETRIES`),
 then the homotopy from the class's anchor walker. On the host, when those end in
 no verified gait, the walk fallback (`solve_with_strategy`):
 
@@ -28,15 +28,16 @@ import jax.tree_util as jtu
 import numpy as np
 import optimistix as optx
 
+from ._arguments import NO_GUESS, prepare, raise_if_failed
 from ._config import entry_point
-from ._gait import NO_GUESS, Gait, prepare, raise_if_failed, solve_gait
-from ._hybrid import Integrator
+from ._gait import Gait, solve_gait
+from ._integrator import Integrator
+from ._strategies import STRATEGIES, Found, Strategy, as_strategy
 from ._walk import walk
 
 __all__ = [
-    "STRATEGIES",
     "WALK_STEPS",
-    "check_strategy",
+    "WalkStarts",
     "closest_returns",
     "credit_walk",
     "find_gait",
@@ -46,16 +47,6 @@ __all__ = [
     "walk_starts",
 ]
 
-#: `strategy=` of `find_gait`, `sensitivity`, `sweep` and `continuation`: the
-#: compiled program's attempts (`_gait.PROGRAMS`; `None`: skip the program) and
-#: whether the host-level walk fallback follows when they find no verified gait.
-STRATEGIES = {
-    "auto": ("auto", True),
-    "nearby": ("nearby", True),
-    "newton": ("newton", False),
-    "homotopy": ("homotopy", False),
-    "walk": (None, True),
-}
 #: The walk fallback's walk: steps from the released start, and the steps it
 #: discards before classifying the attractor (what is left, 20 > 2 × the longest
 #: period looked for, 8, is what `walk` needs to tell a period). A stable gait's
@@ -63,20 +54,6 @@ STRATEGIES = {
 #: which Newton finishes in 2-3 iterations.
 WALK_STEPS = 40
 WALK_TRANSIENT = 20
-#: `Gait.strategy` codes of the walk fallback (`STRATEGY_NAMES`).
-FROM_WALK, PERIOD_FROM_WALK = 4, 5
-
-
-def check_strategy(strategy):
-    """`(program attempts or None, walk fallback)` of a strategy name.
-
-    **Raises:** `ValueError` for an unknown name.
-    """
-    if strategy not in STRATEGIES:
-        raise ValueError(
-            f"unknown strategy {strategy!r}; choose one of {', '.join(STRATEGIES)}"
-        )
-    return STRATEGIES[strategy]
 
 
 def is_traced(*trees):
@@ -106,14 +83,22 @@ def closest_returns(starts, sections, alive, period):
     return s[rows, i], dist[rows, i]
 
 
-def walk_starts(models, starts, *, period, integrator, batch_size=16):
-    """Restarts for Newton from walks of the released walkers.
+class WalkStarts(eqx.Module):
+    """Restarts from walks, per walk (NumPy): its `closest` return `(n, 3)`, the
+    period of the attractor it `settled` on `(n,)` (`Walk.period`: 0 aperiodic,
+    -1 fell), its `last` section state `(n, 3)` and the steps it `walked` `(n,)`."""
+
+    closest: np.ndarray
+    settled: np.ndarray
+    last: np.ndarray
+    walked: np.ndarray
+
+
+def walk_starts(models, starts, *, period, integrator, batch_size=16) -> WalkStarts:
+    """Restarts for Newton from walks of the released walkers: `WalkStarts`, the
+    closest returns for period `period`.
 
     `models` one walker or stacked walkers (`(n,)` leaves), `starts` `(n, 3)`.
-    Returns `(closest (n, 3), settled (n,), last (n, 3), walked (n,))`: each walk's
-    closest return for period `period`, the period of the attractor it settled on
-    (`Walk.period`: 0 aperiodic, -1 fell), its last section state and the steps it
-    completed.
     """
     starts = np.asarray(starts, dtype=np.float64).reshape(-1, 3)
     w = walk(
@@ -130,74 +115,77 @@ def walk_starts(models, starts, *, period, integrator, batch_size=16):
     walked = np.asarray(w.steps_walked).reshape(-1)
     last = sections[np.arange(len(starts)), np.maximum(walked - 1, 0)]
     last = np.where((walked > 0)[:, None], last, starts)
-    return closest, np.asarray(w.period).reshape(-1), last, walked
+    return WalkStarts(
+        closest=closest,
+        settled=np.asarray(w.period).reshape(-1),
+        last=last,
+        walked=walked,
+    )
 
 
 def credit_walk(gait, code, walked):
-    """`gait` (one or stacked) with its `strategy` set to `code` and the `walked`
-    steps added to its `strides`."""
-    strategy = np.broadcast_to(np.asarray(code), np.shape(gait.strategy))
+    """`gait` (one or stacked) with its `strategy` set to `code` (a `Found`) and
+    the `walked` steps added to its `strides`."""
+    strategy = np.broadcast_to(np.asarray(int(code)), np.shape(gait.strategy))
     gait = eqx.tree_at(lambda g: g.strategy, gait, strategy)
     return eqx.tree_at(lambda g: g.strides, gait, np.asarray(gait.strides) + walked)
 
 
-def walk_fallback(model, x0, opts, program, solve):
+def walk_fallback(model, x0, opts, strategy, solve):
     """The walk fallback for one walker (concrete): `(gait, extra)` of the first
     restart that verifies, or `None`.
 
-    `opts` are `prepare`'s `SolveOptions`; `program` the compiled program's
-    attempts for the restarts (`"newton"` if `None`); `solve` runs a restart:
-    `solve(model, x, period, program)` returns `(Gait, extra)` (`extra`: whatever
+    `opts` are `prepare`'s `SolveOptions`; `strategy` the `Strategy` whose
+    compiled attempts run the restarts (`Strategy.plan`); `solve` runs a restart:
+    `solve(model, x, period, plan)` returns `(Gait, extra)` (`extra`: whatever
     else the caller's program computed). The returned gait's `strategy` and
     `strides` count the walk.
     """
     period, integrator = opts.period, opts.integrator
-    program = program or "newton"
     start = np.asarray(model.default_guess()) if x0 is NO_GUESS else np.asarray(x0)
     if not np.all(np.isfinite(start)):
         return None
-    closest, settled, last, walked = walk_starts(
-        model, start[None], period=period, integrator=integrator
-    )
-    walked = int(walked[0])
+    walks = walk_starts(model, start[None], period=period, integrator=integrator)
+    walked = int(walks.walked[0])
     # The attractor the walk settled on first (what the walker does); then the
     # closest return, for an unstable gait the walk passed on its way.
-    k = int(settled[0])
+    k = int(walks.settled[0])
     tries = []
     if k == period:
-        tries.append((last[0], period, FROM_WALK))
+        tries.append((walks.last[0], period, Found.WALK))
     elif period == 1 and k > 1:
-        tries.append((last[0], k, PERIOD_FROM_WALK))
-    tries.append((closest[0], period, FROM_WALK))
-    for x, p, code in tries:
-        gait, extra = solve(model, x, p, program)
+        tries.append((walks.last[0], k, Found.WALK_PERIOD))
+    tries.append((walks.closest[0], period, Found.WALK))
+    for x, p, found in tries:
+        gait, extra = solve(model, x, p, strategy.plan)
         if bool(gait.ok):
-            return credit_walk(gait, code, walked), extra
+            return credit_walk(gait, found, walked), extra
     return None
 
 
-def solve_with_strategy(model, x0, opts, strategy, solve):
+def solve_with_strategy(model, x0, opts, strategy: "str | Strategy", solve):
     """Run `strategy` for one walker: the compiled attempts, then (concrete
-    inputs only) the walk fallback. `solve(model, x, period, program)` runs the
-    caller's compiled program and returns `(Gait, extra)`; so does this.
+    inputs only) the walk fallback. `solve(model, x, period, plan)` runs the
+    caller's compiled program with the attempts `plan` (`Strategy.plan`) and
+    returns `(Gait, extra)`; so does this.
 
     **Raises:** `ValueError` for an unknown strategy, or `"walk"` under tracing.
     """
-    program, fallback = check_strategy(strategy)
+    strategy = as_strategy(strategy)
     traced = is_traced(model, x0)
-    if program is None and traced:
+    if not strategy.compiled and traced:
         raise ValueError(
             'strategy="walk" needs concrete inputs (it walks on the host); under '
             'jit/vmap use strategy="auto", or sweep() for many walkers'
         )
-    out = None if program is None else solve(model, x0, opts.period, program)
-    if fallback and not traced and (out is None or not bool(out[0].ok)):
-        rescued = walk_fallback(model, x0, opts, program, solve)
+    out = solve(model, x0, opts.period, strategy.plan) if strategy.compiled else None
+    if strategy.walk and not traced and (out is None or not bool(out[0].ok)):
+        rescued = walk_fallback(model, x0, opts, strategy, solve)
         if rescued is not None:
             return rescued
         if out is None:
             # Report why the plain attempt from the start fails.
-            out = solve(model, x0, opts.period, "newton")
+            out = solve(model, x0, opts.period, STRATEGIES["newton"].plan)
     return out
 
 
@@ -211,7 +199,7 @@ def find_gait(
     max_steps: int = 40,
     integrator: Integrator = Integrator(),
     root_finder: optx.AbstractRootFinder | None = None,
-    strategy: str = "auto",
+    strategy: "str | Strategy" = "auto",
     throw: bool = True,
 ) -> Gait:
     """Solve `x = P^k(x)` for a periodic gait with optimistix Newton.
@@ -231,7 +219,7 @@ def find_gait(
       also rejects failed strides). With another root finder `tol` still sets the
       verification threshold.
     - `strategy`: `"auto"`: Newton from the guess; if it converges to a root
-      that is not a gait, the retries (`_gait.RETRIES`: deflated Newton, which
+      that is not a gait, the retries (deflated Newton, which
       repels that root, from the guess in the default, a small and a small
       scaled trust region, then from just beside the root); if still no
       verified gait, the homotopy from the model class's anchor walker
@@ -244,7 +232,7 @@ def find_gait(
       default); `"newton"` (plain Newton from the guess), `"homotopy"`, or
       `"walk"` (the walk fallback only: the gait the released walker walks).
       The gait's `strategy` field says which attempt found it
-      (`jaxwalk.STRATEGY_NAMES`), `strides` how many stride maps the solve
+      (a `jaxwalk.Found`; `jaxwalk.STRATEGY_NAMES` in words), `strides` how many stride maps the solve
       evaluated. The walk fallback runs in concrete
       calls; under `jit`/`vmap` the compiled attempts run (`sweep` applies the
       fallback batched).
@@ -259,12 +247,11 @@ def find_gait(
     `RuntimeError` with the failure's message if `throw=True` and no verified gait
     was found.
     """
-    model, x0, opts = prepare(
-        model, guess, period, tol, max_steps, integrator, root_finder
-    )
+    args = prepare(model, guess, period, tol, max_steps, integrator, root_finder)
+    model, x0, opts = args.model, args.x0, args.opts
 
-    def solve(m, x, p, prog):
-        return solve_gait(m, x, replace(opts, period=p), prog), None
+    def solve(m, x, p, plan):
+        return solve_gait(m, x, replace(opts, period=p), plan), None
 
     gait, _ = solve_with_strategy(model, x0, opts, strategy, solve)
     if throw:

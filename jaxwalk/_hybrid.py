@@ -6,9 +6,11 @@ import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import numpy as np
 import optimistix as optx
 
+from ._integrator import WALKING as WALKING  # (re-exports until the merge)
+from ._integrator import Integrator as Integrator
+from ._integrator import check_integrator as check_integrator
 from ._mechanics import (
     accelerations,
     energy,
@@ -16,158 +18,17 @@ from ._mechanics import (
     impact,
     kinetic_energy,
 )
-from ._misc import as_field, positive_int
 from ._results import RESULTS
 
 __all__ = [
     "WALKING",
     "Integrator",
-    "StepRecord",
     "check_integrator",
+    "StepRecord",
     "ground_reaction",
     "section_to_state",
     "step",
 ]
-
-
-_SOLVERS = {"dopri8": diffrax.Dopri8, "tsit5": diffrax.Tsit5, "dopri5": diffrax.Dopri5}
-
-
-def _as_solver(solver):
-    if isinstance(solver, str):
-        if solver not in _SOLVERS:
-            raise ValueError(
-                f"unknown solver {solver!r}; pass a diffrax solver instance "
-                f"(e.g. diffrax.Tsit5()) or one of {', '.join(_SOLVERS)}"
-            )
-        return _SOLVERS[solver]()
-    if not isinstance(solver, diffrax.AbstractSolver):
-        raise TypeError(f"solver must be a diffrax solver, got {type(solver)!r}")
-    return solver
-
-
-_POSITIVE = {
-    "rtol": "a positive relative tolerance (e.g. 1e-11)",
-    "atol": "a positive absolute tolerance (e.g. 1e-11)",
-    "time_bound": "a positive number of time units sqrt(L/g) (e.g. 20.0)",
-    "event_tol": "a positive tolerance of the event root find (e.g. 1e-13)",
-}
-
-
-class Integrator(eqx.Module):
-    """Options of the continuous-phase integration.
-
-    - `solver`: a diffrax solver instance (default `diffrax.Dopri8()`; an explicit
-      adaptive Runge-Kutta method with a dense interpolant, which events need). The
-      names `"dopri8"`, `"tsit5"`, `"dopri5"` are accepted too.
-    - `rtol`, `atol`: tolerances of the default step-size controller
-      (`diffrax.PIDController(rtol, atol)`). 1e-11 keeps the stride map accurate to
-      ~1e-10, so Newton can reach 1e-9 and finite differences of whole gait solves
-      (step ~1e-5) resolve gradients to ~1e-6 relative.
-    - `stepsize_controller`: a diffrax step-size controller instance instead of the
-      default (then `rtol`, `atol` are its business).
-    - `max_steps`: solver steps per phase (Dopri8 takes ~20-60 at 1e-11).
-    - `time_bound`: a phase longer than this many `sqrt(L/g)` is a fall.
-    - `event_tol`: tolerance of the Newton root find that locates events.
-    - `max_contact_angle`: the largest angle (rad) between the stance leg and the
-      slope normal that a step may reach, i.e. how far along its round foot the
-      walker may roll (the foot arc is ± this angle about the leg's axis). A step
-      beyond it is `RESULTS.lies_down`. Default 1.2 rad (69°): see docs/model.md
-      ("Plausible gaits") for why; `jnp.pi / 2` turns the check off.
-    - `swing_foot_arc`: the swing foot whose mid-swing clearance is measured
-      (`StepRecord.swing_clearance`): the arc `± swing_foot_arc` (rad) of the foot
-      circle about the shank's axis. `None` (default): the angle this foot had
-      rolled to when it was lifted (`|q1|` at the heel strike that began the step;
-      on a periodic gait the arc the gait rolls on, `Gait.foot_arc`), i.e. a rigid
-      foot with just the arc the gait needs. `0.0`: the leg's end only (a foot that
-      lifts its toes in swing).
-    - `min_swing_clearance`: the strict foot-clearance rule, m. `None` (default,
-      the paper's rule): the swing foot is checked only at knee lock and heel
-      strike, and its mid-swing clearance is only reported. A number: a step whose
-      swing foot dips below it is `RESULTS.swing_foot_scuffs` (`0.0`: the foot may
-      not pass below the slope; a positive margin for a robot that must clear
-      bumps).
-
-    `rtol`, `atol`, `time_bound`, `event_tol` and `max_contact_angle` are stored as
-    float64 NumPy scalars: they are arguments of the compiled programs, so changing
-    one compiles nothing again; `solver`, `stepsize_controller`, `max_steps`,
-    `swing_foot_arc` and `min_swing_clearance` are part of the program.
-    """
-
-    solver: diffrax.AbstractSolver = eqx.field(
-        static=True, default=diffrax.Dopri8(), converter=_as_solver
-    )
-    rtol: float = eqx.field(converter=as_field, default=1e-11)
-    atol: float = eqx.field(converter=as_field, default=1e-11)
-    stepsize_controller: diffrax.AbstractStepSizeController | None = eqx.field(
-        static=True, default=None
-    )
-    max_steps: int = eqx.field(static=True, default=1024)
-    time_bound: float = eqx.field(converter=as_field, default=20.0)
-    event_tol: float = eqx.field(converter=as_field, default=1e-13)
-    max_contact_angle: float = eqx.field(converter=as_field, default=1.2)
-    swing_foot_arc: float | None = eqx.field(static=True, default=None)
-    min_swing_clearance: float | None = eqx.field(static=True, default=None)
-
-    def __check_init__(self):
-        for name, what in _POSITIVE.items():
-            value = getattr(self, name)
-            if isinstance(value, np.ndarray) and not (
-                value.shape == () and 0 < value < float("inf")
-            ):
-                raise ValueError(f"{name} must be {what}, got {value.tolist()!r}")
-        angle = self.max_contact_angle
-        if isinstance(angle, np.ndarray) and not (
-            angle.shape == () and 0 < angle <= np.pi / 2
-        ):
-            raise ValueError(
-                f"max_contact_angle must be an angle in (0, pi/2] rad (pi/2 turns the "
-                f"check off), got {angle.tolist()!r}"
-            )
-        positive_int("max_steps", self.max_steps, " (solver steps per phase)")
-        arc = self.swing_foot_arc
-        if arc is not None and not (
-            isinstance(arc, int | float) and 0 <= arc <= jnp.pi / 2
-        ):
-            raise ValueError(
-                f"swing_foot_arc must be None (the arc the step rolls on) or an "
-                f"angle in [0, pi/2] rad, got {arc!r}"
-            )
-        clear = self.min_swing_clearance
-        if clear is not None and not (
-            isinstance(clear, int | float) and abs(clear) < float("inf")
-        ):
-            raise ValueError(
-                f"min_swing_clearance must be None (report only) or a finite height "
-                f"in m (0.0: the foot may not pass below the slope), got {clear!r}"
-            )
-
-    def controller(self):
-        """The step-size controller the phases are integrated with."""
-        if self.stepsize_controller is not None:
-            return self.stepsize_controller
-        return diffrax.PIDController(rtol=self.rtol, atol=self.atol)
-
-
-def check_integrator(integrator):
-    """`TypeError` unless `integrator` is an `Integrator` (a solver object or name
-    goes inside one)."""
-    if not isinstance(integrator, Integrator):
-        raise TypeError(
-            "integrator must be a jaxwalk.Integrator, e.g. "
-            f"jaxwalk.Integrator(solver=diffrax.Tsit5()); got {integrator!r}"
-        )
-
-
-#: The integrator `walk` uses by default: Tsit5 at rtol = atol = 1e-9, about twice
-#: as fast a step as the default Dopri8 at 1e-11 (GB/T walker, 500-step walk: 288
-#: against 656 ms on a 2-core CPU). Measured against Dopri8 at 1e-13 on five
-#: walkers (GB/T at slopes 0.15 and 0.2, Hsu Chen, compass, simplest), the period-1
-#: gait of its stride map lies within 8e-9 rad (rad/s) of the true one and its speed
-#: within 4e-10 m/s: far below what a walk resolves (its "repeats" tolerance is 1e-7
-#: relative, its release 1e-4), so a walk's attractor sits ~1e-8 from `find_gait`'s. Fixed points and gradients keep `Integrator()`: their
-#: Newton tolerance is 1e-9 and their finite-difference checks need the 1e-10 map.
-WALKING = Integrator(solver=diffrax.Tsit5(), rtol=1e-9, atol=1e-9)
 
 
 class StepRecord(eqx.Module):
@@ -302,11 +163,10 @@ class _LowestPoint(diffrax.AbstractWrappedSolver):
     `lift_off`, the foot rises at `t = 0` whatever the round-off in its rate (a
     swing starts at the ground: its first step is the lift-off, not a dip).
 
-    Measured on a 500-step walk of the GB/T walker (Tsit5): saving the heights at
-    every step (`SaveAt(steps=True)`, a `max_steps` buffer through the loop) made it
-    70 % slower, `hermite_min` at every step 20 %; this bracket costs one kinematics
-    evaluation and a few selects per step, and nothing where the clearance is not
-    used (XLA removes it). (Of two dips whose lowest samples differ by less than the
+    Saving the heights at every step (`SaveAt(steps=True)`, a `max_steps` buffer
+    through the loop) or minimising a cubic at every step costs far more on a long
+    walk; this bracket costs one kinematics evaluation and a few selects per step,
+    and nothing where the clearance is not used (XLA removes it). (Of two dips whose lowest samples differ by less than the
     interpolation's error, ~1e-7 m, it may report the other.)"""
 
     solver: diffrax.AbstractSolver
@@ -348,7 +208,7 @@ class _LowestPoint(diffrax.AbstractWrappedSolver):
         return self.solver.error_order(terms)
 
     # The tracking state is one array (a few scalar leaves cost a select each per
-    # step attempt, which measured more than the arithmetic): `[bracket (t0, c0, ċ0,
+    # step attempt, more than the arithmetic): `[bracket (t0, c0, ċ0,
     # t1, c1, ċ1), the bracket's lower end, last start (t, c, ċ)]`.
     def _start(self, t, y):
         c, cd = self.height(y)
@@ -391,10 +251,22 @@ class _LowestPoint(diffrax.AbstractWrappedSolver):
         return self.solver.func(terms, t0, y0, args)
 
 
-def _solve_phase(model, phase, q, qd, opts, arc, *, dense):
-    """One continuous phase to its event: `(t_end, q_end, qd_end, result, solution,
-    lowest)`, `lowest` the swing foot's lowest mid-swing `(height, time)` in it (the
-    foot the arc `± arc` = `(cos, sin)`, `lowest_foot_point`)."""
+class _PhaseEnd(eqx.Module):
+    """A continuous phase at its event: the duration `t` (s), the coordinates `q`
+    and rates `qd` there, its `RESULTS` code, the diffrax `solution`, and `lowest`,
+    the swing foot's lowest mid-swing `(height, time)` in it."""
+
+    t: jax.Array
+    q: jax.Array
+    qd: jax.Array
+    result: RESULTS
+    solution: diffrax.Solution
+    lowest: tuple
+
+
+def _solve_phase(model, phase, q, qd, opts, arc, *, dense) -> _PhaseEnd:
+    """One continuous phase to its event (`_PhaseEnd`; the swing foot's lowest
+    point is that of the arc `± arc` = `(cos, sin)`, `lowest_foot_point`)."""
     n = q.shape[0]
     t_bound = opts.time_bound * model.time_scale()
 
@@ -447,7 +319,9 @@ def _solve_phase(model, phase, q, qd, opts, arc, *, dense):
     )
     y = sol.ys[-1]
     lowest = solver.close(sol.solver_state, sol.ts[-1], y)
-    return sol.ts[-1], y[:n], y[n:], result, sol, lowest
+    return _PhaseEnd(
+        t=sol.ts[-1], q=y[:n], qd=y[n:], result=result, solution=sol, lowest=lowest
+    )
 
 
 def ground_reaction(model, phase, q, qd):
@@ -529,14 +403,13 @@ def step(model, x, opts, *, dense=False):
             foot_after = _swing_foot(model, phase, q, qd, *arc)
             lowest = _lower(lowest, _impact_minimum(foot_before, foot_after, t_total))
         t_start = t_total
-        t_end, q_end, qd_end, res, sol, dip = _solve_phase(
-            model, phase, q, qd, opts, arc, dense=dense
-        )
-        lowest = _lower(lowest, (dip[0], t_start + dip[1]))
+        end = _solve_phase(model, phase, q, qd, opts, arc, dense=dense)
+        q_end, qd_end = end.q, end.qd
+        lowest = _lower(lowest, (end.lowest[0], t_start + end.lowest[1]))
         foot_before = _swing_foot(model, phase, q_end, qd_end, *arc)
-        result = RESULTS.where(result == RESULTS.successful, res, result)
-        sols.append(sol)
-        t_total = t_total + t_end
+        result = RESULTS.where(result == RESULTS.successful, end.result, result)
+        sols.append(end.solution)
+        t_total = t_total + end.t
         times.append(t_total)
         drift = (
             drift + energy(model, phase, q_end, qd_end) - energy(model, phase, q, qd)

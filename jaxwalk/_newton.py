@@ -15,9 +15,8 @@ events):
   residual is not finite, or is the caller's large stand-in for a failed
   evaluation, is rejected like any other and the region shrinks. The first
   region is large, so where plain Newton converges this is plain Newton, at the
-  same cost. (A backtracking line search along the Newton direction was tried
-  first: on benchmarks/find_rate.py it found 85 % of the gaits that exist, the
-  dogleg more; see docs/reliability.md.)
+  same cost. (A backtracking line search along the Newton direction finds
+  fewer of the gaits that exist: docs/reliability.md.)
 - Termination on the Newton step at the accepted point: stop when the next step
   `|J⁻¹ f|` is below `atol + rtol |y|` in the max norm (the estimated error of
   the returned point), not after taking it.

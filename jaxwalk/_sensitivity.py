@@ -9,21 +9,17 @@ import numpy as np
 import optimistix as optx
 from jaxtyping import Array, Float
 
+from ._arguments import prepare, raise_if_failed
 from ._cache import cached
 from ._config import entry_point
 from ._find import solve_with_strategy
-from ._gait import (
-    FIRST_ORDER,
-    Gait,
-    as_plan,
-    gait_at,
-    prepare,
-    raise_if_failed,
-)
+from ._gait import Gait, gait_at
 from ._hybrid import Integrator
 from ._misc import nan_where
+from ._strategies import Strategy
+from ._stride import FIRST_ORDER
 
-__all__ = ["OUTPUTS", "Sensitivity", "gait_derivatives", "sensitivity"]
+__all__ = ["OUTPUTS", "Derivatives", "Sensitivity", "gait_derivatives", "sensitivity"]
 
 #: Gait outputs that `sensitivity` differentiates, with their units.
 OUTPUTS = {
@@ -80,13 +76,25 @@ class Sensitivity(eqx.Module):
             return eqx.Module.__repr__(self)
 
 
+class Derivatives(eqx.Module):
+    """What the sensitivity program hands back, per output name: `gradients` and
+    `elasticities` (model-shaped pytrees), `values` (scalars), all NaN without a
+    gait; and the `gait` they are taken at."""
+
+    gradients: dict
+    values: dict
+    elasticities: dict
+    gait: Gait
+
+
 @cached("sensitivity")
 @eqx.filter_jit
-def gait_derivatives(model, x0, outputs, opts, strategy="auto", *, at_guess=False):
-    """`(gradients, values, elasticities, gait)`: `d output / d field` for each of
-    `outputs` (dicts of model-shaped pytrees and scalars, NaN without a gait) and the
-    `Gait` from `x0` (`SolveOptions` `opts`), in one program (`at_guess`: `x0` is a
-    verified gait, as in `gait_at`).
+def gait_derivatives(
+    model, x0, outputs, opts, strategy="auto", *, at_guess=False
+) -> Derivatives:
+    """`d output / d field` for each of `outputs` and the `Gait` from `x0`
+    (`SolveOptions` `opts`), in one program (`at_guess`: `x0` is a verified gait,
+    as in `gait_at`).
 
     Forward mode over the fields through `gait_at`'s implicit rule: Newton runs once
     (a primal value), the Jacobian of the stride over `(x, fields)` once, and each
@@ -106,7 +114,9 @@ def gait_derivatives(model, x0, outputs, opts, strategy="auto", *, at_guess=Fals
         o: jtu.tree_map(lambda g, p, v=values[o]: g * p / v, grads[o], model)
         for o in outputs
     }
-    return grads, values, elasticities, gait
+    return Derivatives(
+        gradients=grads, values=values, elasticities=elasticities, gait=gait
+    )
 
 
 @entry_point
@@ -120,7 +130,7 @@ def sensitivity(
     max_steps: int = 40,
     integrator: Integrator = Integrator(),
     root_finder: optx.AbstractRootFinder | None = None,
-    strategy: str = "auto",
+    strategy: "str | Strategy" = "auto",
     throw: bool = True,
 ) -> Sensitivity:
     """Derivative of a gait output with respect to every floating-point model field.
@@ -145,27 +155,23 @@ def sensitivity(
         raise ValueError(
             f"unknown output {output!r}; choose one of {', '.join(OUTPUTS)}"
         )
-    model, x0, opts = prepare(
-        model, guess, period, tol, max_steps, integrator, root_finder
-    )
+    args = prepare(model, guess, period, tol, max_steps, integrator, root_finder)
+    model, x0, opts = args.model, args.x0, args.opts
     outputs = ("spectral_radius",) if output == "spectral_radius" else FIRST_ORDER
 
     # All first-order outputs share one compiled program; the spectral radius (a
     # second derivative of the stride map) has its own.
-    def solve(m, x, p, prog):
-        # The attempts as an array: every strategy runs one compiled program.
-        plan = as_plan(prog)
+    def solve(m, x, p, plan):
         out = gait_derivatives(m, x, outputs, replace(opts, period=p), plan)
-        return out[3], out
+        return out.gait, out
 
     gait, out = solve_with_strategy(model, x0, opts, strategy, solve)
-    grads, values, elasticities, _ = out
     if throw:
         gait = raise_if_failed(gait)
     return Sensitivity(
         output=output,
-        value=values[output],
-        gradient=grads[output],
-        elasticity=elasticities[output],
+        value=out.values[output],
+        gradient=out.gradients[output],
+        elasticity=out.elasticities[output],
         gait=gait,
     )

@@ -6,12 +6,14 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Float
 
+from ._arguments import as_guess, canonical_model
 from ._cache import cached
 from ._config import entry_point
-from ._gait import as_guess, canonical_model, horizontal_speed
-from ._hybrid import Integrator, StepRecord, check_integrator, step
+from ._hybrid import StepRecord, step
+from ._integrator import Integrator, check_integrator
 from ._misc import nan_where, next_power_of_two, on_host
 from ._results import RESULTS, first_failure
+from ._stride import horizontal_speed
 
 __all__ = ["Simulation", "simulate", "to_world"]
 
@@ -90,6 +92,31 @@ def simulate_capacity(steps, samples):
     return max(next_power_of_two(steps), max(1, MIN_CELLS // s)), s
 
 
+class _Sample(eqx.Module):
+    """One step sampled (`sample` in `_simulate`): times `t`, coordinates `q`,
+    rates `qd` and named `points` per phase and sample (NaN where the step failed),
+    the step's `record` and whether it is `alive`."""
+
+    t: jax.Array
+    q: jax.Array
+    qd: jax.Array
+    points: dict
+    record: StepRecord
+    alive: jax.Array
+
+
+class _Carry(eqx.Module):
+    """The simulation loop's state: the section state `x`, the stance foot's
+    `position` along the slope (m), the time `t0` (s), whether the walk is still
+    `alive`, and the per-step `buffers` (`_Sample`s)."""
+
+    x: jax.Array
+    position: jax.Array
+    t0: jax.Array
+    alive: jax.Array
+    buffers: _Sample
+
+
 @cached("simulate")
 @eqx.filter_jit
 def _simulate(model, x0, steps, samples, integrator, *, capacity):
@@ -122,30 +149,47 @@ def _simulate(model, x0, steps, samples, integrator, *, capacity):
             qs.append(_pad3(q))
             qds.append(_pad3(qd))
             start = end
-        dense = (jnp.stack(ts), jnp.stack(qs), jnp.stack(qds))
-        dense += ({k: jnp.stack(v) for k, v in pts.items()},)
-        return record, ok, (*nan_where(ok, dense), record, ok)
-
-    def body(i, carry):
-        x, position, t0, alive, buffers = carry
-        record, ok, out = sample(x, position, t0, alive)
-        buffers = jax.tree_util.tree_map(lambda b, v: b.at[i].set(v), buffers, out)
-        return (
-            jnp.where(ok, record.section, x),
-            jnp.where(ok, position + record.step_length, position),
-            jnp.where(ok, t0 + record.step_time, t0),
+        t, q, qd, points = nan_where(
             ok,
-            buffers,
+            (
+                jnp.stack(ts),
+                jnp.stack(qs),
+                jnp.stack(qds),
+                {k: jnp.stack(v) for k, v in pts.items()},
+            ),
+        )
+        return _Sample(t=t, q=q, qd=qd, points=points, record=record, alive=ok)
+
+    def body(i, c):
+        out = sample(c.x, c.position, c.t0, c.alive)
+        record, ok = out.record, out.alive
+        return _Carry(
+            x=jnp.where(ok, record.section, c.x),
+            position=jnp.where(ok, c.position + record.step_length, c.position),
+            t0=jnp.where(ok, c.t0 + record.step_time, c.t0),
+            alive=ok,
+            buffers=jax.tree_util.tree_map(lambda b, v: b.at[i].set(v), c.buffers, out),
         )
 
     zero = jnp.asarray(0.0)
-    shapes = jax.eval_shape(lambda: sample(x0, zero, zero, jnp.asarray(True))[2])
+    shapes = jax.eval_shape(lambda: sample(x0, zero, zero, jnp.asarray(True)))
     # Padding steps are not alive (the `alive` buffer starts all False).
     buffers = jax.tree_util.tree_map(
         lambda a: jnp.zeros((cap_steps, *a.shape), a.dtype), shapes
     )
-    init = (x0, zero, zero, jnp.asarray(True), buffers)
-    x_end, *_, (t, q, qd, pts, records, alive) = jax.lax.fori_loop(0, steps, body, init)
+    init = _Carry(
+        x=x0, position=zero, t0=zero, alive=jnp.asarray(True), buffers=buffers
+    )
+    end = jax.lax.fori_loop(0, steps, body, init)
+    x_end, buf = end.x, end.buffers
+    t, q, qd, pts, records, alive = (
+        buf.t,
+        buf.q,
+        buf.qd,
+        buf.points,
+        buf.record,
+        buf.alive,
+    )
     speed = nan_where(
         alive, horizontal_speed(model, records.step_length, records.step_time)
     )
@@ -169,7 +213,7 @@ def _trim(sim, steps, samples):
     """The simulation without its buffers' padding: `steps` steps, `samples` samples."""
 
     def cut(a, dense):
-        a = on_host(a)  # (eager slices of all of them: ~1 s in a new process)
+        a = on_host(a)  # (eager slices of each would compile one program each)
         return a[:steps, :, :samples] if dense else a[:steps]
 
     dense = (sim.t, sim.q, sim.qd, sim.points)

@@ -10,14 +10,16 @@ import jax.tree_util as jtu
 import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
+from ._arguments import as_guess, canonical_model
 from ._batch import progress_bar, run_chunked, stack_models
 from ._cache import cached
 from ._config import entry_point
-from ._gait import as_guess, canonical_model, horizontal_speed
-from ._hybrid import WALKING, Integrator, check_integrator, step
+from ._hybrid import step
+from ._integrator import WALKING, Integrator, check_integrator
 from ._misc import nan_where, next_power_of_two, on_host
 from ._models._abstract import AbstractWalker
 from ._results import RESULTS
+from ._stride import horizontal_speed
 
 __all__ = [
     "LYAPUNOV_BATCHES",
@@ -200,6 +202,26 @@ def _tick(meter):
 MIN_CAPACITY = 512
 
 
+class _Stretch(eqx.Module):
+    """A step's action on the tangent vector: the renormalised `direction` and
+    the `log` of its stretch."""
+
+    direction: jax.Array
+    log: jax.Array
+
+
+class _WalkCarry(eqx.Module):
+    """The walk loop's state: the section state `x`, the tangent vector `v`,
+    whether the walk is still `alive`, the first `failure` (`RESULTS`), and the
+    per-step `buffers` (sections, step times, step lengths, alive, stretches)."""
+
+    x: jax.Array
+    v: jax.Array
+    alive: jax.Array
+    failure: RESULTS
+    buffers: tuple
+
+
 def walk_capacity(steps):
     """The step buffer of a walk of `steps` steps: `MIN_CAPACITY` or the next power
     of two above it."""
@@ -228,27 +250,32 @@ def _walk_one(
         # forward mode through the events).
         if not tangent:
             record, _ = step(model, x, integrator)
-            return record, None, None
+            return record, None
         (record, _), (moved, _) = jax.jvp(
             lambda y: step(model, y, integrator), (x,), (v,)
         )
         norm = jnp.linalg.norm(moved.section)
-        return record, moved.section / norm, jnp.log(norm)
+        return record, _Stretch(direction=moved.section / norm, log=jnp.log(norm))
 
-    def body(i, carry):
-        x, v, alive, failure, buffers = carry
+    def body(i, c):
         if meter is not None:
             jax.debug.callback(_tick, meter)
-        record, moved, stretch = advance(x, v)
-        ok = alive & (record.result == RESULTS.successful)
-        # The first step that fails gives the walk's result.
-        failure = RESULTS.where(alive & ~ok, record.result, failure)
+        record, stretch = advance(c.x, c.v)
+        ok = c.alive & (record.result == RESULTS.successful)
         new = (record.section, record.step_time, record.step_length, ok)
+        v = c.v
         if tangent:
-            new = (*new, stretch)
-            v = jnp.where(ok, moved, v)
-        buffers = tuple(b.at[i].set(n) for b, n in zip(buffers, new, strict=True))
-        return jnp.where(ok, record.section, x), v, ok, failure, buffers
+            new = (*new, stretch.log)
+            v = jnp.where(ok, stretch.direction, v)
+        buffers = tuple(b.at[i].set(n) for b, n in zip(c.buffers, new, strict=True))
+        return _WalkCarry(
+            x=jnp.where(ok, record.section, c.x),
+            v=v,
+            alive=ok,
+            # The first step that fails gives the walk's result.
+            failure=RESULTS.where(c.alive & ~ok, record.result, c.failure),
+            buffers=buffers,
+        )
 
     n = x0.shape[0]
     buffers = (
@@ -260,8 +287,11 @@ def _walk_one(
     if tangent:
         buffers = (*buffers, jnp.zeros(capacity, x0.dtype))
     v0 = jnp.ones_like(x0) / jnp.sqrt(n)
-    start = (x0, v0, jnp.asarray(True), RESULTS.successful, buffers)
-    *_, result, buffers = jax.lax.fori_loop(0, steps, body, start)
+    start = _WalkCarry(
+        x=x0, v=v0, alive=jnp.asarray(True), failure=RESULTS.successful, buffers=buffers
+    )
+    end = jax.lax.fori_loop(0, steps, body, start)
+    result, buffers = end.failure, end.buffers
     sections, step_time, step_length, alive = buffers[:4]
     sections, step_time, step_length = nan_where(
         alive, (sections, step_time, step_length)

@@ -93,7 +93,7 @@ if not QUICK:
 # (0.15), from a dense trajectory.
 
 # %%
-from jaxwalk._gait import canonical_model  # noqa: E402
+from jaxwalk._arguments import canonical_model  # noqa: E402
 from jaxwalk._hybrid import _swing_foot  # noqa: E402
 
 

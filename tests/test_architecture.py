@@ -9,13 +9,13 @@ PACKAGE = Path(__file__).resolve().parent.parent / "jaxwalk"
 #: docs/architecture.md's layers, bottom (0) to top. Infrastructure and the result
 #: codes are at the bottom: every layer may use them.
 LAYERS = {
-    0: ("_results", "_misc", "_config", "_batch", "_cache"),
+    0: ("_results", "_misc", "_config", "_batch", "_cache", "_strategies"),
     1: ("_models", "_presets"),
     2: ("_mechanics", "_newton"),
     3: ("_hybrid",),
-    4: ("_stride",),
-    5: ("_gait",),
-    6: ("_walk",),
+    4: ("_arguments", "_stride"),
+    5: ("_walk", "_simulate"),
+    6: ("_gait",),
     7: ("_find",),
     8: ("_sensitivity",),
     9: (
@@ -27,7 +27,6 @@ LAYERS = {
         "_design",
         "_basin",
         "_bifurcation",
-        "_simulate",
         "_distributed",
     ),
     10: ("_apps", "_io", "_animation", "plot", "axes", "presets", "__main__", ""),

@@ -20,7 +20,8 @@ import numpy as np
 
 import jaxwalk as jw
 from jaxwalk import _cache
-from jaxwalk._gait import prepare, solve_gait
+from jaxwalk._arguments import prepare
+from jaxwalk._gait import solve_gait
 
 #: A child process: a small stored program whose trace takes `SLOW` seconds (the
 #: compile a second process that misses at once must wait for), its last value
@@ -316,7 +317,8 @@ def test_stored_program_equals_traced_program(gbt):
     # Same walker, same guess: the program from the cache (compiled once and run
     # from the executable) against the plain traced `eqx.filter_jit` path.
     with jax.enable_x64(True):
-        model, x0, opts = prepare(gbt, None, 1, 1e-10, 40, jw.Integrator())
+        args = prepare(gbt, None, 1, 1e-10, 40, jw.Integrator())
+        model, x0, opts = args.model, args.x0, args.opts
         stored = solve_gait(model, x0, opts)
         traced = solve_gait.uncached(model, x0, opts)
     assert _cache.cache_enabled()
@@ -332,7 +334,8 @@ def test_traced_calls_bypass_the_cache(gbt):
     # Inside jit (here: vmap) the arguments are tracers: the wrapper must hand them
     # to the traced function, not to a stored executable.
     with jax.enable_x64(True):
-        model, _, opts = prepare(gbt, None, 1, 1e-10, 40, jw.Integrator())
+        args = prepare(gbt, None, 1, 1e-10, 40, jw.Integrator())
+        model, opts = args.model, args.opts
         x0 = jnp.asarray(model.default_guess())
         before = dict(_cache.COUNTS)
         speeds = jax.vmap(lambda s: solve_gait(model, s, opts).speed)(

@@ -8,7 +8,8 @@ import pytest
 
 import jaxwalk as jw
 from jaxwalk._design import radius_gradient, stability_margins
-from jaxwalk._gait import flatten_fields, multiplier_derivatives
+from jaxwalk._gait import multiplier_derivatives
+from jaxwalk._stride import flatten_fields
 
 # Notebook 05's box (round numbers), at slope 0.17 in the GB/T walker's stable
 # window, with a radius limit of 0.5 that binds there (the box's fastest corner

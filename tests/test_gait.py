@@ -68,7 +68,7 @@ def test_failure_raises_with_a_message_or_returns_a_code():
     # The default strategy falls back to the homotopy from the anchor walker (here
     # the walker itself), which finds Garcia's gait from any guess.
     rescued = jw.find_gait(model, guess=bad_guess)
-    assert int(rescued.strategy) == 3
+    assert rescued.strategy == jw.Found.HOMOTOPY
     assert abs(float(rescued.state[0]) - 0.20031090049483) < 1e-9
 
 

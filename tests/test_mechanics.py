@@ -88,7 +88,7 @@ def test_kneed_walker_reproduces_the_papers_equations(gbt, seed):
     t, d = rng.normal(size=3) * 0.6, rng.normal(size=3) * 2.0
     M, f_corrected, f_printed = _paper_terms(gbt, t, d)
     mass, force = _equations(
-        jw._gait.canonical_model(gbt), 0, jnp.asarray(t), jnp.asarray(d)
+        jw._arguments.canonical_model(gbt), 0, jnp.asarray(t), jnp.asarray(d)
     )
     # The mass matrix agrees exactly (to rounding) at random states ...
     assert np.max(np.abs(np.asarray(mass) - M)) < 1e-13
@@ -133,7 +133,7 @@ def _newton_euler(model, phase, q, qd):
     ],
 )
 def test_lagrange_matches_newton_euler(model, phase):
-    model = jw._gait.canonical_model(model)
+    model = jw._arguments.canonical_model(model)
     n = model.n_dof_per_phase[phase]
     rng = np.random.default_rng(phase)
     for _ in range(3):
@@ -168,7 +168,7 @@ def _angular_momentum(model, phase, q, qd, point, bodies):
 def test_heel_strike_conserves_angular_momenta():
     # Plastic heel strike (compass, round feet): the whole walker's angular momentum
     # about the new contact point, and the trailing leg's about the hip.
-    model = jw._gait.canonical_model(jw.CompassWalker())
+    model = jw._arguments.canonical_model(jw.CompassWalker())
     q = jnp.array([-0.2, 0.2])
     qd = jnp.array([-0.3, 0.25])
     contact = model.points(1, q)["swing_center"] - jnp.array([0.0, model.foot_radius])
@@ -191,7 +191,7 @@ def test_heel_strike_conserves_angular_momenta():
 def test_knee_strike_conserves_angular_momenta(gbt):
     # Knee strike: the walker's angular momentum about the stance contact point and
     # the swing leg's (thigh + shank) about the hip; the stance foot keeps rolling.
-    model = jw._gait.canonical_model(gbt)
+    model = jw._arguments.canonical_model(gbt)
     q = jnp.array([-0.1, 0.35, 0.35])
     qd = jnp.array([-2.0, 1.5, 4.0])
     nu, nud = jw.impact(model, 0, q, qd)
@@ -217,7 +217,7 @@ def test_knee_strike_conserves_angular_momenta(gbt):
 
 def test_rolling_foot_contact_point_has_zero_velocity(gbt):
     # Rolling without slipping: the stance foot's lowest point is at rest.
-    model = jw._gait.canonical_model(gbt)
+    model = jw._arguments.canonical_model(gbt)
     q, qd = jnp.array([0.3, -0.2, -0.5]), jnp.array([-2.0, 1.0, 3.0])
     r = model.foot_radius
 
@@ -246,7 +246,7 @@ def test_closed_form_equals_the_derived_equations(model):
     # equations jaxwalk derives by autodiff from the same kinematics, at random
     # states and at random parameters near the model's: equal to round-off
     # (1e-13 of the entries' scale; the two differ only in operation order).
-    model = jw._gait.canonical_model(model)
+    model = jw._arguments.canonical_model(model)
     rng = np.random.default_rng(7)
     for trial in range(4):
         scale = {
@@ -257,7 +257,7 @@ def test_closed_form_equals_the_derived_equations(model):
         m = (
             model
             if trial == 0
-            else jw._gait.canonical_model(
+            else jw._arguments.canonical_model(
                 type(model)(**{**model_fields(model), **scale})
             )
         )

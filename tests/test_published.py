@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 import jaxwalk as jw
-from jaxwalk._hybrid import Integrator, _solve_phase, section_to_state
+from jaxwalk._hybrid import _solve_phase, section_to_state
+from jaxwalk._integrator import Integrator
 
 from .helpers import central_difference
 
@@ -39,7 +40,7 @@ def test_garcia_multipliers_match_finite_differences(garcia_gait):
     # ~1e-11/1e-5 = 1e-6) against the autodiff Jacobian.
     from jaxwalk._stride import stride_power
 
-    model = jw._gait.canonical_model(jw.SimplestWalker(0.009))
+    model = jw._arguments.canonical_model(jw.SimplestWalker(0.009))
     x = garcia_gait.state
     pmap = jax.jit(lambda y: stride_power(model, y, 1, Integrator())[0])
     jac_fd = central_difference(pmap, np.asarray(x), 1e-5)
@@ -93,7 +94,7 @@ def test_bhounsule_published_root_is_explained_by_its_extra_term():
     # angular momentum about the contact, which that code gets right, is unchanged).
     # Newton on this map lands on the published root to 1e-8: the only difference
     # between the published root and ours is that term.
-    model = jw._gait.canonical_model(jw.CompassWalker())
+    model = jw._arguments.canonical_model(jw.CompassWalker())
 
     @jax.jit
     def stride(x):

@@ -7,8 +7,8 @@ import optimistix as optx
 import pytest
 
 import jaxwalk as jw
+from jaxwalk._arguments import raise_if_failed
 from jaxwalk._config import errors_as_nan
-from jaxwalk._gait import raise_if_failed
 
 from .helpers import scaled
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import jaxwalk as jw
-from jaxwalk._gait import canonical_model
+from jaxwalk._arguments import canonical_model
 from jaxwalk._hybrid import _swing_foot, hermite_min, lowest_foot_point
 
 #: Samples per phase of the dense reference trajectory (Dopri8's own interpolant):

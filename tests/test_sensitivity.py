@@ -118,7 +118,7 @@ def test_reverse_mode_equals_forward_mode_equals_sensitivity(
     # `gait_point` (a custom JVP whose tangent map is linear, so JAX transposes it):
     # jax.grad (reverse), jax.jacfwd (forward) and `sensitivity` must agree to
     # round-off (one set of Jacobians, three contractions).
-    model = jw._gait.canonical_model(gbt)
+    model = jw._arguments.canonical_model(gbt)
 
     def speed(m):
         return jw.find_gait(m, guess=gbt_gait, throw=False).speed

@@ -70,17 +70,20 @@ DEFLATE_START = np.array([0.6751483242309307, -2.3425927611601467, 0.91296666470
 
 
 def test_deflation_rescues_a_walker_whose_newton_finds_a_non_gait():
-    from jaxwalk._gait import SolveOptions, canonical_model, newton, verify_gait
+    from jaxwalk._arguments import SolveOptions, canonical_model
+    from jaxwalk._gait import newton, verify_gait
 
     model = canonical_model(DEFLATE)
     # Plain Newton (attempt 0) converges, to a root that is not a gait.
     opts = SolveOptions(1, 1e-10, 40, jw.Integrator())
-    x, _, (xk, records), result, _ = newton(model, jnp.asarray(DEFLATE_START), opts)
-    assert result == optx.RESULTS.successful
-    code, _ = verify_gait(model, x, records, jnp.max(jnp.abs(xk - x)), 1e-10, 1)
+    out = newton(model, jnp.asarray(DEFLATE_START), opts)
+    x = out.x
+    assert out.result == optx.RESULTS.successful
+    residual = jnp.max(jnp.abs(out.image - x))
+    code, _ = verify_gait(model, x, out.records, residual, 1e-10, 1)
     assert code == jw.RESULTS.lies_down and float(x[0]) > 1.2
     g = jw.find_gait(DEFLATE, DEFLATE_START)
-    assert int(g.strategy) == 1  # deflated Newton from the guess
+    assert g.strategy == jw.Found.DEFLATED
     # SciPy's gait (benchmarks/scipy_baseline.py, hybr from the same start).
     np.testing.assert_allclose(
         g.state, [1.06777083, -4.67087844, 1.70961874], atol=1e-7
@@ -88,7 +91,7 @@ def test_deflation_rescues_a_walker_whose_newton_finds_a_non_gait():
     # The multipliers come from the stride map's Jacobian, not the deflated one:
     # the same as Newton started at the gait itself (no deflation there).
     again = jw.find_gait(DEFLATE, g.state, strategy="newton")
-    assert int(again.strategy) == 0
+    assert again.strategy == jw.Found.GUESS
     np.testing.assert_allclose(
         np.sort_complex(g.multipliers), np.sort_complex(again.multipliers), atol=1e-8
     )
@@ -115,7 +118,7 @@ RETRIED = {
         ),
         [0.581393035136898, -2.0680111030369903, 0.9051219280939435],
         [1.0743241417868103, -4.081149333646228, 0.9847743298445635],
-        2,
+        jw.Found.CAUTIOUS,
     ),
     496: (
         dict(
@@ -133,11 +136,11 @@ RETRIED = {
         ),
         [0.6992582210557857, -2.2795908404569403, 1.3173801733256794],
         [1.1439198331763107, -5.521001051778368, 2.857199022466169],
-        2,
+        jw.Found.CAUTIOUS,
     ),
     # Seed 2, draw 356: the deflated solve in the small *scaled* trust region
     # (MINPACK's variable scaling) ends near SciPy's gait; the restart from its end
-    # converges there (code 1, a restart from the guess's retries).
+    # converges there (`Found.DEFLATED`, a restart from the guess's retries).
     "s2-356": (
         dict(
             thigh_mass=6.8698401012324055,
@@ -154,10 +157,10 @@ RETRIED = {
         ),
         [0.8069214948866991, -2.754280573059734, 1.745543497045781],
         [0.9541763696461186, -3.4529385707021287, 0.5081620702286023],
-        1,
+        jw.Found.DEFLATED,
     ),
     # Seed 2, draw 435: every retry from the guess fails; deflated Newton started
-    # just beside the non-gait root (below it in q1) reaches SciPy's gait (code 6).
+    # just beside the non-gait root (below it in q1) reaches SciPy's gait (`Found.BESIDE_ROOT`).
     "s2-435": (
         dict(
             thigh_mass=7.5099903587989525,
@@ -174,7 +177,7 @@ RETRIED = {
         ),
         [0.5854139107044165, -2.098990009330952, 0.9604825744536364],
         [0.7155425310013754, -2.5694244147502925, 0.05651645922300857],
-        6,
+        jw.Found.BESIDE_ROOT,
     ),
 }
 
@@ -184,25 +187,28 @@ def test_retries_from_the_guess_reach_scipys_gait(draw):
     fields, start, scipy_state, code = RETRIED[draw]
     model = jw.KneedWalker(**fields)
     g = jw.find_gait(model, np.array(start))
-    assert int(g.strategy) == code, jw.STRATEGY_NAMES[int(g.strategy)]
+    assert g.strategy == code, jw.STRATEGY_NAMES[int(g.strategy)]
     np.testing.assert_allclose(g.state, scipy_state, atol=1e-7)
 
 
 def test_homotopy_rescues_a_walker_newton_cannot_reach(gbt):
-    from jaxwalk._gait import SolveOptions, canonical_model, newton, verify_gait
+    from jaxwalk._arguments import SolveOptions, canonical_model
+    from jaxwalk._gait import newton, verify_gait
 
     # Plain Newton from the start ends at a root whose swing foot is under ground.
     model = canonical_model(HARD)
     opts = SolveOptions(1, 1e-10, 40, jw.Integrator())
-    x, _, (xk, records), _, n = newton(model, jnp.asarray(HARD_START), opts)
-    code, _ = verify_gait(model, x, records, jnp.max(jnp.abs(xk - x)), 1e-10, 1)
+    out = newton(model, jnp.asarray(HARD_START), opts)
+    residual = jnp.max(jnp.abs(out.image - out.x))
+    code, _ = verify_gait(model, out.x, out.records, residual, 1e-10, 1)
+    n = out.strides
     assert code == jw.RESULTS.foot_below_ground_at_knee_lock
     g = jw.find_gait(HARD, HARD_START, strategy="homotopy")
-    assert bool(g.ok) and int(g.strategy) == 3
+    assert bool(g.ok) and g.strategy == jw.Found.HOMOTOPY
     assert int(g.strides) > int(n)
     # (The retries from the guess, first in "auto", reach the same gait.)
     retried = jw.find_gait(HARD, HARD_START)
-    assert int(retried.strategy) in (1, 2)
+    assert retried.strategy in (jw.Found.DEFLATED, jw.Found.CAUTIOUS)
     np.testing.assert_allclose(retried.state, g.state, atol=1e-8)
     # Independent check: the released walker's stride returns the state.
     again = jw.simulate(HARD, g.state, steps=1, samples=2)
@@ -267,8 +273,8 @@ def test_batched_hard_and_easy_walkers_give_per_point_strategies(gbt):
     assert bool((gaits.result == jw.RESULTS.lies_down)[2])
     single = jw.find_gait(HARD, HARD_START)
     # The hard walker needs a retry (not plain Newton); each point its own.
-    assert int(single.strategy) in (1, 2)
-    assert np.asarray(gaits.strategy)[:2].tolist() == [0, int(single.strategy)]
+    assert single.strategy in (jw.Found.DEFLATED, jw.Found.CAUTIOUS)
+    assert np.asarray(gaits.strategy)[:2].tolist() == [jw.Found.GUESS, single.strategy]
     np.testing.assert_allclose(gaits.state[1], single.state, atol=1e-8)
 
 
@@ -285,7 +291,7 @@ def test_walk_strategy_returns_the_attractor_the_walker_settles_on(gbt):
     p1 = jw.find_gait(model)
     assert p1.period == 1 and not bool(p1.stable)
     g = jw.find_gait(model, strategy="walk")
-    assert g.period == 2 and bool(g.stable) and int(g.strategy) == 5
+    assert g.period == 2 and bool(g.stable) and g.strategy == jw.Found.WALK_PERIOD
     assert jw.STRATEGY_NAMES[int(g.strategy)] == "the period-k attractor of a walk"
     # Independent: the plain walk alternates between the gait's two states.
     w = jw.walk(model, np.asarray(model.default_guess()), steps=40, transient=20)
@@ -307,7 +313,7 @@ def test_walk_strategy_finds_the_stable_gait_where_newton_finds_another(gbt):
     fast = jw.find_gait(model, start, strategy="newton")
     assert abs(float(fast.speed) - 1.45496) < 1e-4 and not bool(fast.stable)
     g = jw.find_gait(model, start, strategy="walk")
-    assert int(g.strategy) == 4 and bool(g.stable) and g.period == 1
+    assert g.strategy == jw.Found.WALK and bool(g.stable) and g.period == 1
     # The same gait as Newton from the preset's default guess.
     ref = jw.find_gait(model)
     np.testing.assert_allclose(g.state, ref.state, atol=1e-8)
@@ -321,7 +327,7 @@ def test_sensitivity_goes_through_the_same_strategies():
     model = jw.SimplestWalker(0.016)
     start = jw.release_state(jw.find_gait(model), 1e-2)
     sens = jw.sensitivity(model, guess=start, strategy="walk")
-    assert sens.gait.period == 2 and int(sens.gait.strategy) == 5
+    assert sens.gait.period == 2 and sens.gait.strategy == jw.Found.WALK_PERIOD
     fd = field_derivative(
         lambda m: jw.find_gait(m, sens.gait, period=2).speed, model, "slope", 1e-4
     )

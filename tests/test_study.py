@@ -29,7 +29,7 @@ def test_sweep_returns_every_point_with_a_code(gbt_sweep):
     assert s.shape == (5, 2)
     ok = s.ok
     assert ok[:3].all()
-    assert (np.asarray(s.gait.strategy)[:3] == 0).all()  # warm-started Newton
+    assert (np.asarray(s.gait.strategy)[:3] == jw.Found.GUESS).all()  # warm-started
     # Never NaN with success, always NaN with failure.
     assert np.isfinite(np.asarray(s.gait.speed)[ok]).all()
     assert np.isnan(np.asarray(s.gait.speed)[~ok]).all()
@@ -48,7 +48,10 @@ def test_sweep_auto_strategy_may_leave_the_family(gbt, gbt_gait):
     # at r = 0.40 m it ends (above). With strategy="auto" the retries from the
     # guess find another gait there: fast, a saddle (|λ| ≈ 7), and marked so.
     s = jw.sweep(gbt, foot_radius=[0.40], guess=gbt_gait, strategy="auto")
-    assert s.ok.all() and int(np.asarray(s.gait.strategy)[0]) in (1, 2)
+    assert s.ok.all() and np.asarray(s.gait.strategy)[0] in (
+        jw.Found.DEFLATED,
+        jw.Found.CAUTIOUS,
+    )
     assert float(s.gait.speed[0]) > 2.3 and float(s.gait.spectral_radius[0]) > 5
 
 

@@ -16,11 +16,10 @@ import numpy as np
 
 from .._axes import DERIVED
 from .._boundary import BOUNDARY_KINDS
-from .._find import STRATEGIES
-from .._gait import STRATEGY_NAMES
 from .._io import PRESETS, base_model
 from .._models import MODELS
 from .._sensitivity import OUTPUTS
+from .._strategies import STRATEGIES, STRATEGY_NAMES
 
 __all__ = ["main"]
 

@@ -5,8 +5,9 @@ import jax.tree_util as jtu
 import numpy as np
 
 from .._batch import take
-from .._gait import FIRST_ORDER, as_plan
 from .._sensitivity import gait_derivatives
+from .._strategies import as_plan
+from .._stride import FIRST_ORDER
 from ._kernels import gradients_many
 
 __all__ = ["grid_gradients"]
@@ -28,7 +29,7 @@ def grid_gradients(stacked, gait, ok, outputs, opts, batch_size, n_dev):
     states = np.asarray(gait.state)[idx]
     first = [o for o in outputs if o in FIRST_ORDER]
     if first:
-        g, *_ = gradients_many(
+        g = gradients_many(
             take(stacked, idx),
             states,
             FIRST_ORDER,
@@ -37,13 +38,13 @@ def grid_gradients(stacked, gait, ok, outputs, opts, batch_size, n_dev):
             n_devices=n_dev,
         )
         for o in first:
-            grads[o] = _scatter(template, idx, g[o])
+            grads[o] = _scatter(template, idx, g.gradients[o])
     if "spectral_radius" in outputs:
         key = ("spectral_radius",)
         parts = [
             gait_derivatives(
                 take(stacked, int(i)), jnp.asarray(x), key, opts, as_plan("auto")
-            )[0]["spectral_radius"]
+            ).gradients["spectral_radius"]
             for i, x in zip(idx, states, strict=True)
         ]
         part = jtu.tree_map(lambda *xs: np.stack([np.asarray(x) for x in xs]), *parts)

@@ -8,15 +8,16 @@ import numpy as np
 
 from .._batch import run_chunked, take
 from .._cache import cached
-from .._gait import as_plan, solve_gait
+from .._gait import solve_gait
 from .._sensitivity import gait_derivatives
+from .._strategies import as_plan
 
 __all__ = ["solve_many", "gradients_many", "device_count", "round_up", "SERIAL_MAX"]
 
 
 # Stored like the other entry points (`_cache`): a new process's first sweep loads
-# them. (The batched spectral-radius gradient, which jaxlib 0.10.2 crashed
-# serialising, is not among them: it runs point by point, `_gradients`.)
+# them. (The batched spectral-radius gradient is not among them: jaxlib fails to
+# serialise it, so it runs point by point, `_gradients`.)
 @cached("gait-batch")
 @eqx.filter_jit
 def _solve_batch(models, x0s, opts, plan):
@@ -86,8 +87,8 @@ def solve_many(
 
 
 def gradients_many(models, x0s, outputs, opts, *, batch_size, n_devices=1):
-    """`(gradients, values, elasticities, gait)` of `gait_derivatives` at stacked models
-    (first-order outputs), NumPy, in padded batches."""
+    """The `Derivatives` of `gait_derivatives` at stacked models (first-order
+    outputs), NumPy, in padded batches."""
     return run_chunked(
         lambda m, x: _derivative_batch(m, x, outputs, opts),
         (models, x0s),

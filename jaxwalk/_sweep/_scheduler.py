@@ -12,15 +12,18 @@ import jax.numpy as jnp
 import jax.tree_util as jtu
 import numpy as np
 
+from .._arguments import SolveOptions, as_guess, canonical_model
 from .._axes import Axis, SetField, as_axis
 from .._batch import progress_bar, stack_models, take
 from .._config import entry_point
-from .._find import FROM_WALK, WALK_STEPS, check_strategy, credit_walk, walk_starts
-from .._gait import FIRST_ORDER, SolveOptions, as_guess, canonical_model, solve_gait
-from .._hybrid import Integrator
+from .._find import WALK_STEPS, credit_walk, walk_starts
+from .._gait import solve_gait
+from .._integrator import Integrator
 from .._models import rule_errors
 from .._results import RESULTS, code, from_code, is_successful
 from .._sensitivity import OUTPUTS
+from .._strategies import Found, as_strategy
+from .._stride import FIRST_ORDER
 from ._gradients import grid_gradients
 from ._kernels import device_count, solve_many
 from ._table import Sweep
@@ -50,7 +53,7 @@ def _build(model, axes, shape):
 
 def _build_fields(model, axes, shape):
     """`_build` for axes that each set a model field: the stacked walker built and
-    its rules checked as whole arrays (a walker at a time took ~1 ms each)."""
+    its rules checked as whole arrays (not a walker at a time)."""
     n = math.prod(shape)
     grids = np.meshgrid(*[a.values for a in axes], indexing="ij")
     base = jtu.tree_map(lambda x: np.full(n, _float64(x)), model)
@@ -193,9 +196,10 @@ def sweep(
     if len(set(names)) != len(names):
         raise ValueError(f"each axis may appear once; got {names}")
     outputs = _outputs(gradients)
-    program, fallback = check_strategy(strategy)
-    # (strategy="walk": the fronts still solve by Newton from their warm starts.)
-    program = program or "newton"
+    strategy = as_strategy(strategy)
+    # (strategy="walk": the fronts still solve by Newton from their warm starts,
+    # `Strategy.plan`.)
+    program = strategy.plan
     solve = functools.partial(solve_many, strategy=program)
     n_dev = device_count(devices)
     opts = SolveOptions(period, tol, max_steps, integrator)
@@ -255,7 +259,7 @@ def sweep(
                 ),
             )
         _retry(store, stacked, valid, shape, solve, opts, batch_size, n_dev)
-        if fallback and _walk_fallback(
+        if strategy.walk and _walk_fallback(
             store,
             stacked,
             valid,
@@ -427,13 +431,14 @@ def _walk_fallback(
         return False
     starts = np.stack([_start(i, store, shape, rank, stacked, values) for i in todo])
     period, integrator = opts.period, opts.integrator
-    closest, _, _, walked = walk_starts(
+    walks = walk_starts(
         take(stacked, todo),
         starts,
         period=period,
         integrator=integrator,
         batch_size=batch_size,
     )
+    closest, walked = walks.closest, walks.walked
     alive = walked == WALK_STEPS
     if not alive.any():
         return False
@@ -444,7 +449,7 @@ def _walk_fallback(
     good = np.flatnonzero(np.asarray(is_successful(out.result)))
     if len(good) == 0:
         return False
-    part = credit_walk(take(out, good), FROM_WALK, walked[good])
+    part = credit_walk(take(out, good), Found.WALK, walked[good])
     store.add([int(todo[k]) for k in good], part)
     return True
 

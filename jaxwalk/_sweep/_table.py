@@ -8,9 +8,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._arguments import canonical_model
 from .._axes import Axis
 from .._config import entry_point
-from .._gait import Gait, canonical_model
+from .._gait import Gait
 from .._results import RESULTS, code, from_code, is_successful
 
 __all__ = ["Sweep"]

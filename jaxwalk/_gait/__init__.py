@@ -1,0 +1,47 @@
+"""Periodic gaits: the fixed point of the stride map, found, verified and
+differentiated.
+
+One concept a module: `_record` (the `Gait`), `_verify` (is a fixed point a
+gait?), `_attempts` (Newton, the deflated retries and the homotopy in one
+compiled loop), `_implicit` (the implicit-function rules for the derivatives),
+`_program` (the traceable `gait_at` and the stored gait program).
+"""
+
+from ._attempts import (
+    BESIDE,
+    HOMOTOPY_STAGES,
+    NO_DEFLATION,
+    RETRIES,
+    Attempt,
+    Deflation,
+    FixedPoint,
+    Retry,
+    find_fixed_point,
+    newton,
+)
+from ._implicit import GaitPoint, gait_point, multiplier_derivatives, spectral_radius
+from ._program import gait_at, solve_gait
+from ._record import Gait
+from ._verify import ENERGY_RTOL, verify_gait
+
+__all__ = [
+    "BESIDE",
+    "ENERGY_RTOL",
+    "HOMOTOPY_STAGES",
+    "NO_DEFLATION",
+    "RETRIES",
+    "Attempt",
+    "Deflation",
+    "FixedPoint",
+    "Gait",
+    "GaitPoint",
+    "Retry",
+    "find_fixed_point",
+    "gait_at",
+    "gait_point",
+    "multiplier_derivatives",
+    "newton",
+    "solve_gait",
+    "spectral_radius",
+    "verify_gait",
+]

@@ -1,0 +1,174 @@
+"""The implicit rules: derivatives of the fixed point, of its outputs and of its
+multipliers with respect to the walker's fields, from the stride map at the gait."""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import jax.tree_util as jtu
+import optimistix as optx
+from jaxtyping import Array, Float
+
+from .._cache import cached
+from .._strategies import Found
+from .._stride import (
+    flat_tangent,
+    flatten_fields,
+    output_values,
+    stride_jacobian,
+    stride_power,
+)
+from ._attempts import Attempt, FixedPoint, find_fixed_point
+
+__all__ = ["GaitPoint", "gait_point", "multiplier_derivatives", "spectral_radius"]
+
+
+class GaitPoint(eqx.Module):
+    """The fixed point `x*` `(3,)` of `P^k`, the `FIRST_ORDER` outputs there
+    `values` `(5,)`, and the solve that found it (`FixedPoint`, no derivative)."""
+
+    x: Float[Array, " 3"]
+    values: Float[Array, " 5"]
+    solve: FixedPoint
+
+
+def _fixed_point(model, x0, plan, opts, at_guess) -> FixedPoint:
+    """`find_fixed_point`, or with `at_guess` the stride evaluated at `x0` taken as
+    the fixed point (no Newton: `x0` is a gait already verified, e.g. a sweep's;
+    the verification of `gait_at` still judges it)."""
+    if not at_guess:
+        return find_fixed_point(model, x0, opts, plan)
+    jac, (xk, records) = stride_jacobian(model, x0, opts.period, opts.integrator)
+    return _at_guess(x0, jac, xk, records)
+
+
+def _at_guess(x0, jac, xk, records) -> FixedPoint:
+    attempt = Attempt(
+        x=x0,
+        jacobian=jac,
+        image=xk,
+        records=records,
+        result=optx.RESULTS.successful,
+        strides=jnp.asarray(1),
+    )
+    return FixedPoint(
+        attempt=attempt, found=jnp.asarray(Found.GUESS), strides=jnp.asarray(1)
+    )
+
+
+@eqx.filter_custom_jvp
+def gait_point(model, x0, plan, *, opts, at_guess=False) -> GaitPoint:
+    """The fixed point of `P^k` from `x0` (`plan`: the attempts, `as_plan`) and
+    the first-order outputs there, as a `GaitPoint`.
+
+    Differentiable in `model` (forward and reverse mode) by the implicit function
+    theorem, from one forward pass at the converged point: the rule takes the
+    Jacobian of `(P^k, outputs)` over `(x, every model field)` (3 + n tangents) and
+    solves `(I - P_x) ẋ = P_p ṗ`, `v̇ = v_x ẋ + v_p ṗ`. The Jacobians are primal
+    values, so the tangent map is a matrix product and a 3 × 3 solve: linear, hence
+    transposable, so `jax.grad` works too. `x0` and `plan` carry no derivative.
+    """
+    solve = _fixed_point(model, x0, plan, opts, at_guess)
+    values = output_values(model, solve.attempt.records)
+    return GaitPoint(x=solve.attempt.x, values=values, solve=solve)
+
+
+@gait_point.def_jvp
+def _gait_point_jvp(primals, tangents, *, opts, at_guess=False):
+    model, x0, plan = primals
+    t_model = tangents[0]
+    if at_guess:
+        # The joint Jacobian below holds everything the evaluation at `x0` gives.
+        x = x0
+    else:
+        found = find_fixed_point(model, x0, opts, plan)
+        x = found.attempt.x
+    period, integrator = opts.period, opts.integrator
+    flat, rebuild = flatten_fields(model)
+    n = x.shape[0]
+
+    def joint(z):
+        m = rebuild(z[n:])
+        xk, records = stride_power(m, z[:n], period, integrator)
+        return (xk, output_values(m, records)), (xk, records)
+
+    (jp, jv), (xk, records) = jax.jacfwd(joint, has_aux=True)(
+        jnp.concatenate([x, flat])
+    )
+    px, pp = jp[:, :n], jp[:, n:]
+    if at_guess:
+        solve = _at_guess(x, px, xk, records)
+    else:
+        # The stride at `x` as the joint pass evaluated it.
+        solve = eqx.tree_at(
+            lambda f: (f.attempt.jacobian, f.attempt.image, f.attempt.records),
+            found,
+            (px, xk, records),
+        )
+    dp = flat_tangent(model, t_model)
+    dx = jnp.linalg.solve(jnp.eye(n) - px, pp @ dp)
+    dv = jv[:, :n] @ dx + jv[:, n:] @ dp
+    primal = GaitPoint(x=x, values=output_values(model, records), solve=solve)
+    tangent = GaitPoint(x=dx, values=dv, solve=jtu.tree_map(lambda _: None, solve))
+    return primal, tangent
+
+
+def radius_of(jac):
+    """`max |eig(jac)|`: the spectral radius of a stride Jacobian."""
+    return jnp.max(jnp.abs(jnp.linalg.eigvals(jac)))
+
+
+@eqx.filter_custom_jvp
+def spectral_radius(model, x, jac, *, period, integrator):
+    """`max |eig(∂P^k/∂x)|` at `x`, with `jac` the Jacobian already computed there.
+
+    Differentiable in `(model, x)`: the rule takes the gradient of the radius of the
+    autodiff Jacobian (a second derivative of the stride map) over `(x, fields)` in
+    one forward pass; `jac`'s own tangent is not used."""
+    return radius_of(jac)
+
+
+@spectral_radius.def_jvp
+def _spectral_radius_jvp(primals, tangents, *, period, integrator):
+    model, x, jac = primals
+    t_model, t_x, _ = tangents
+    flat, rebuild = flatten_fields(model)
+    n = x.shape[0]
+
+    def radius(z):
+        m = rebuild(z[n:])
+        j = jax.jacfwd(lambda y: stride_power(m, y, period, integrator)[0])(z[:n])
+        return radius_of(j)
+
+    grad = jax.jacfwd(radius)(jnp.concatenate([x, flat]))
+    dx = jnp.zeros_like(x) if t_x is None else t_x
+    dp = jnp.zeros_like(flat) if t_model is None else flat_tangent(model, t_model)
+    return radius_of(jac), grad[:n] @ dx + grad[n:] @ dp
+
+
+@cached("multipliers")
+@eqx.filter_jit
+def multiplier_derivatives(model, x, period, integrator):
+    """`(DP, dDP)` at a gait state `x`: the Jacobian `∂P^k/∂x` `(3, 3)` of the stride
+    map, and its total derivative along the fixed point with respect to each float
+    field, `(3, 3, n_fields)` in `flatten_fields` order,
+
+        dDP/dp = ∂DP/∂x · dx*/dp + ∂DP/∂p,   dx*/dp = (I - ∂P/∂x)⁻¹ ∂P/∂p,
+
+    from one forward pass over `(x, fields)` of the Jacobian (second derivatives of
+    the stride map, exact). Any smooth function of the multipliers (an eigenvalue,
+    the characteristic polynomial's coefficients) differentiates from these."""
+    flat, rebuild = flatten_fields(model)
+    n = x.shape[0]
+
+    def stride(y, fields):
+        return stride_power(rebuild(fields), y, period, integrator)[0]
+
+    def both(z):
+        y, fields = z[:n], z[n:]
+        return jax.jacfwd(lambda y_: stride(y_, fields))(y), stride(y, fields)
+
+    (djac, dstride), (jac, _) = jax.jacfwd(
+        lambda z: ((out := both(z)), out), has_aux=True
+    )(jnp.concatenate([x, flat]))
+    dx = jnp.linalg.solve(jnp.eye(n) - jac, dstride[:, n:])
+    return jac, djac[:, :, n:] + jnp.einsum("ijk,kl->ijl", djac[:, :, :n], dx)
