@@ -49,8 +49,7 @@ from ._simulate import Simulation as Simulation
 from ._simulate import simulate as simulate
 from ._sweep import Sweep as Sweep
 from ._sweep import sweep as sweep
+from ._version import __version__ as __version__
 from ._walk import Walk as Walk
 from ._walk import release_state as release_state
 from ._walk import walk as walk
-
-__version__ = "0.1.0"

@@ -9,7 +9,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / "jaxwalk"
 #: docs/architecture.md's layers, bottom (0) to top. Infrastructure and the result
 #: codes are at the bottom: every layer may use them.
 LAYERS = {
-    0: ("_results", "_misc", "_config", "_batch", "_cache"),
+    0: ("_results", "_misc", "_config", "_batch", "_cache", "_version"),
     1: ("_models", "_presets"),
     2: ("_mechanics", "_newton"),
     3: ("_hybrid",),
@@ -33,9 +33,6 @@ LAYERS = {
     10: ("_apps", "_io", "_animation", "plot", "axes", "presets", "__main__", ""),
 }
 RANK = {name: rank for rank, names in LAYERS.items() for name in names}
-
-#: The package version, read by the program store's key.
-ALLOWED = {("_cache", "", "__version__")}
 
 
 def _top(module):
@@ -77,9 +74,7 @@ def test_imports_go_down():
     up = [
         f"{importer} imports {target}.{name}"
         for importer, target, name in IMPORTS
-        if _top(importer) != _top(target)
-        and (_top(importer), _top(target), name) not in ALLOWED
-        and RANK[_top(importer)] < RANK[_top(target)]
+        if _top(importer) != _top(target) and RANK[_top(importer)] < RANK[_top(target)]
     ]
     assert not up, up
 

@@ -20,6 +20,7 @@ import numpy as np
 
 import jaxwalk as jw
 from jaxwalk import _cache
+from jaxwalk._cache import _key
 from jaxwalk._gait import prepare, solve_gait
 
 #: A child process: a small stored program whose trace takes `SLOW` seconds (the
@@ -158,6 +159,51 @@ def test_programs_load_where_several_devices_are_visible(tmp_path):
     assert second[2:4] + second[5:] == ["1", "1", "1", "0"]
 
 
+#: A child process: a stored program that calls LAPACK (an LU solve, a
+#: nonsymmetric eigenvalue problem, a determinant), with what the cache did.
+LAPACK_CHILD = textwrap.dedent(
+    """
+    import jax.numpy as jnp
+    from jaxwalk import _cache
+
+    @_cache.cached("lapack-probe")
+    def probe(a, b):
+        x = jnp.linalg.solve(a, b)
+        return x, jnp.abs(jnp.linalg.eigvals(a)).max(), jnp.linalg.det(a)
+
+    a = jnp.array([[2.0, 1.0, 0.0], [1.0, 3.0, 1.0], [0.0, 1.0, 4.0]])
+    x, radius, det = probe(a, jnp.ones(3))
+    print(*[repr(float(v)) for v in (*x, radius, det)],
+          _cache.COUNTS["loaded"], _cache.COUNTS["compiled"])
+    """
+)
+
+
+def test_a_stored_program_with_lapack_calls_loads_in_a_fresh_process(tmp_path):
+    # A loaded executable calls jaxlib's LAPACK kernels without lowering anything;
+    # unless the store binds them first, the second process crashes (SIGSEGV).
+    env = dict(os.environ, JAXWALK_CACHE_DIR=str(tmp_path))
+    env.pop("EQX_ON_ERROR", None)
+    outs = []
+    for _ in range(2):
+        p = subprocess.run(
+            [sys.executable, "-c", LAPACK_CHILD],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert p.returncode == 0, (p.returncode, p.stderr[-3000:])
+        outs.append(p.stdout.split())
+    first, second = outs
+    assert first[-2:] == ["0", "1"] and second[-2:] == ["1", "0"]
+    assert first[:-2] == second[:-2]
+    # (float32: the child leaves x64 off.) x = A^-1 1, det A = 18.
+    a = np.array([[2.0, 1.0, 0.0], [1.0, 3.0, 1.0], [0.0, 1.0, 4.0]])
+    expected = [*np.linalg.solve(a, np.ones(3)), max(abs(np.linalg.eigvals(a))), 18.0]
+    np.testing.assert_allclose([float(v) for v in second[:-2]], expected, rtol=1e-5)
+
+
 def test_edited_source_is_a_different_key(tmp_path, monkeypatch):
     # An edited checkout (same version number) must not run programs traced from
     # the old code: the key's build tag holds a digest of jaxwalk's source.
@@ -168,11 +214,11 @@ def test_edited_source_is_a_different_key(tmp_path, monkeypatch):
     (package / "_a.py").write_text("x = 2\n")
     after = _cache.source_digest(package)
     assert after != before
-    assert _cache._build() in _cache._machine()
+    assert _key.build() in _key.machine()
     tags = set()
     for digest in (before, after):
-        monkeypatch.setattr(_cache, "_source_digest", lambda d=digest: d)
-        tags.add(_cache._build.__wrapped__())
+        monkeypatch.setattr(_key, "package_digest", lambda d=digest: d)
+        tags.add(_key.build.__wrapped__())
     assert len(tags) == 2
 
 
@@ -184,7 +230,7 @@ def test_programs_of_other_builds_are_pruned(tmp_path, monkeypatch):
     monkeypatch.setenv("JAXWALK_CACHE_DIR", str(tmp_path))
     folder = _cache.cache_dir()
     folder.mkdir(parents=True)
-    build = _cache._build()
+    build = _key.build()
     other_build = "0" * 8 if build != "0" * 8 else "1" * 8
     ours = folder / f"probe-{build}-{'a' * 32}.jwx"
     old_other = folder / f"probe-{other_build}-{'b' * 32}.jwx"
@@ -208,8 +254,8 @@ def test_programs_of_other_builds_are_pruned(tmp_path, monkeypatch):
     assert names == {ours.name, recent_other.name, stored.name}
     # A load marks the file used (its age counts from the last load).
     os.utime(stored, (long_ago, long_ago))
-    for key in [k for k in _cache._MEMORY if k[0] == "prune-probe"]:
-        del _cache._MEMORY[key]
+    for key in [k for k in _cache.STORE.memory if k[0] == "prune-probe"]:
+        del _cache.STORE.memory[key]
     loaded = _cache.COUNTS["loaded"]
     assert float(probe(jnp.zeros(2))[0]) == 2.0
     assert _cache.COUNTS["loaded"] == loaded + 1
@@ -233,8 +279,8 @@ def test_a_compile_is_announced_and_a_load_is_not(tmp_path, monkeypatch, caplog)
     assert str(_cache.cache_dir()) in notes[0]
     assert re.fullmatch(r"compiled the note-probe program in \d+\.\d s", notes[1])
     caplog.clear()
-    for key in [k for k in _cache._MEMORY if k[0] == "note-probe"]:
-        del _cache._MEMORY[key]
+    for key in [k for k in _cache.STORE.memory if k[0] == "note-probe"]:
+        del _cache.STORE.memory[key]
     probe(jnp.ones(3))  # loaded from the file: nothing to say
     assert caplog.records == []
     # The CLI's handler: one per process, the store's notes as `jaxwalk: ...`.
