@@ -3,7 +3,6 @@
 from . import axes as axes
 from . import plot as plot
 from . import presets as presets
-from ._apps._reproduce import reproduce as reproduce
 from ._atlas import Atlas as Atlas
 from ._atlas import atlas as atlas
 from ._basin import Basin as Basin
@@ -53,3 +52,21 @@ from ._version import __version__ as __version__
 from ._walk import Walk as Walk
 from ._walk import release_state as release_state
 from ._walk import walk as walk
+
+#: Names the face offers from the applications layer, imported on first use: the
+#: library itself never imports its applications.
+_LAZY = {"reproduce": "jaxwalk._apps._reproduce"}
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'jaxwalk' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))

@@ -2,26 +2,9 @@
 
 import equinox as eqx
 
-from ._models._kneed import KneedWalker
+from ._models._kneed import GBT_FEMALE, KneedWalker
 
 __all__ = ["gb_female", "from_body", "leg_properties", "LegProperties", "DE_LEVA"]
-
-# GB/T 17245-2004 adult female lower limb, as in the paper's Table 1. The table's
-# columns are shuffled: 438.17 mm and 343.65 mm are the thigh and shank lengths,
-# 44.2 % and 42.5 % the CoM fractions from the proximal joint (0.442 x 438.17 =
-# 193.67 mm from the hip; 0.425 x 343.65 = 146.05 mm from the knee), and 244.5 mm /
-# 197.6 mm the same CoMs measured from the distal joint (438.17 - 193.67 = 244.50,
-# 343.65 - 146.05 = 197.60). Inertias are about each segment's own CoM.
-GBT_FEMALE = dict(
-    thigh_mass=7.52,  # kg
-    thigh_length=0.43817,  # m
-    thigh_com=0.19367,  # m from the hip
-    thigh_inertia=102537e-6,  # kg m² (102537 kg mm²)
-    shank_mass=2.36,  # kg
-    shank_length=0.34365,  # m, knee to sole (includes foot height)
-    shank_com=0.14605,  # m from the knee
-    shank_inertia=20092e-6,  # kg m² (20092 kg mm²)
-)
 
 
 def gb_female(

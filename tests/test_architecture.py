@@ -2,16 +2,20 @@
 from its own layer or below, and never another module's underscore names."""
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parent.parent / "jaxwalk"
 
 #: docs/architecture.md's layers, bottom (0) to top. Infrastructure and the result
-#: codes are at the bottom: every layer may use them.
+#: codes are at the bottom: every layer may use them. The package's face (`""`)
+#: sits below the applications: `jw.reproduce` is a lazy attribute, so importing
+#: jaxwalk imports none of them.
 LAYERS = {
     0: ("_results", "_misc", "_config", "_batch", "_cache", "_version"),
-    1: ("_models", "_presets"),
-    2: ("_mechanics", "_newton"),
+    1: ("_models",),
+    2: ("_presets", "_mechanics", "_newton"),
     3: ("_hybrid",),
     4: ("_stride",),
     5: ("_gait",),
@@ -30,7 +34,8 @@ LAYERS = {
         "_simulate",
         "_distributed",
     ),
-    10: ("_apps", "_io", "_animation", "plot", "axes", "presets", "__main__", ""),
+    10: ("_io", "_animation", "plot", "axes", "presets", ""),
+    11: ("_apps", "__main__"),
 }
 RANK = {name: rank for rank, names in LAYERS.items() for name in names}
 
@@ -77,6 +82,19 @@ def test_imports_go_down():
         if _top(importer) != _top(target) and RANK[_top(importer)] < RANK[_top(target)]
     ]
     assert not up, up
+
+
+def test_importing_jaxwalk_imports_no_application():
+    # The face reaches `reproduce` only on first use (a module `__getattr__`).
+    code = (
+        "import sys, jaxwalk as jw; "
+        "assert not [m for m in sys.modules if m.startswith('jaxwalk._apps')]; "
+        "assert 'reproduce' in dir(jw); "
+        "from jaxwalk._apps._reproduce import reproduce; "
+        "assert jw.reproduce is reproduce"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
 
 
 def test_no_underscore_names_across_modules():

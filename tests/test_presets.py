@@ -57,6 +57,16 @@ def test_gbt_table_at_reference_is_the_paper_walker():
         np.testing.assert_allclose(getattr(m, k), getattr(g, k), rtol=1e-14)
 
 
+def test_the_kneed_anchor_is_the_paper_walker():
+    # `KneedWalker.anchor` builds the GB/T walker from the table in its own module;
+    # it must be `gb_female()` to the bit (the homotopy fallback and the CLI start
+    # from it).
+    anchor, _ = jw.KneedWalker.anchor()
+    paper = jw.presets.gb_female()
+    for name in type(paper).__dataclass_fields__:
+        assert float(getattr(anchor, name)) == float(getattr(paper, name)), name
+
+
 def test_from_body_errors():
     with pytest.raises(ValueError, match="height must be a positive"):
         jw.presets.from_body(-1.7, 60, "female")

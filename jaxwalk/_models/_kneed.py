@@ -12,9 +12,26 @@ from ._abstract import AbstractWalker, rolling_center, segment_changes, up
 from ._guards import heel_strike_guard
 from ._rolling import RollingConstants, rolling_equations
 
-__all__ = ["KneedWalker"]
+__all__ = ["GBT_FEMALE", "KneedWalker"]
 
 KNEE_FREE, KNEE_LOCKED = 0, 1
+
+# GB/T 17245-2004 adult female lower limb, as in the paper's Table 1. The table's
+# columns are shuffled: 438.17 mm and 343.65 mm are the thigh and shank lengths,
+# 44.2 % and 42.5 % the CoM fractions from the proximal joint (0.442 x 438.17 =
+# 193.67 mm from the hip; 0.425 x 343.65 = 146.05 mm from the knee), and 244.5 mm /
+# 197.6 mm the same CoMs measured from the distal joint (438.17 - 193.67 = 244.50,
+# 343.65 - 146.05 = 197.60). Inertias are about each segment's own CoM.
+GBT_FEMALE = dict(
+    thigh_mass=7.52,  # kg
+    thigh_length=0.43817,  # m
+    thigh_com=0.19367,  # m from the hip
+    thigh_inertia=102537e-6,  # kg m² (102537 kg mm²)
+    shank_mass=2.36,  # kg
+    shank_length=0.34365,  # m, knee to sole (includes foot height)
+    shank_com=0.14605,  # m from the knee
+    shank_inertia=20092e-6,  # kg m² (20092 kg mm²)
+)
 
 
 class KneedWalker(AbstractWalker):
@@ -168,10 +185,14 @@ class KneedWalker(AbstractWalker):
 
     @classmethod
     def anchor(cls):
-        # The GB/T 17245-2004 female walker's period-1 gait (find_gait, tol 1e-10).
-        from .._presets import gb_female
-
-        return gb_female(), (0.7711081033, -2.2973146264, 1.3453405562)
+        # The GB/T 17245-2004 female walker (`jaxwalk.presets.gb_female()`: foot
+        # radius 0.4 x leg length, slope 0.2, g = 9.8) and its period-1 gait
+        # (find_gait, tol 1e-10).
+        leg = GBT_FEMALE["thigh_length"] + GBT_FEMALE["shank_length"]
+        walker = cls(
+            **GBT_FEMALE, hip_mass=0.0, foot_radius=0.4 * leg, slope=0.2, gravity=9.8
+        )
+        return walker, (0.7711081033, -2.2973146264, 1.3453405562)
 
     def leg_scaling(self, s):
         return {
