@@ -19,6 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._models._abstract import segment_changes
+from ._outputs import field_unit
 
 __all__ = [
     "Axis",
@@ -73,25 +74,6 @@ def _replace(model, **changes):
     return dataclasses.replace(model, **changes)
 
 
-_UNITS = {
-    "slope": "rad",
-    "gravity": "m/s²",
-    "foot_radius": "m",
-}
-
-
-def _unit(name):
-    if name in _UNITS:
-        return _UNITS[name]
-    if name.endswith("_mass"):
-        return "kg"
-    if name.endswith("_inertia"):
-        return "kg m²"
-    if name.endswith(("_length", "_com")):
-        return "m"
-    return ""
-
-
 @dataclasses.dataclass(frozen=True)
 class SetField:
     """`apply` of a field axis: `model` with field `name` set to the value (works on
@@ -140,7 +122,7 @@ def program_apply(model, apply):
 def field(name: str, values) -> Axis:
     """Sweep the model field `name` over `values` (its own units)."""
     return Axis(
-        name=name, values=_values(values), apply=SetField(name), unit=_unit(name)
+        name=name, values=_values(values), apply=SetField(name), unit=field_unit(name)
     )
 
 

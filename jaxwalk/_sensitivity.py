@@ -22,18 +22,12 @@ from ._gait import (
 )
 from ._hybrid import Integrator
 from ._misc import nan_where
+from ._outputs import GAIT, SENSITIVE, derivative_unit
 
 __all__ = ["OUTPUTS", "Sensitivity", "gait_derivatives", "sensitivity"]
 
 #: Gait outputs that `sensitivity` differentiates, with their units.
-OUTPUTS = {
-    "speed": "m/s (horizontal)",
-    "slope_speed": "m/s (along the slope)",
-    "step_time": "s",
-    "step_length": "m (along the slope)",
-    "froude": "1",
-    "spectral_radius": "1 (max |Floquet multiplier|)",
-}
+OUTPUTS = {q.name: q.label for q in SENSITIVE}
 
 
 class Sensitivity(eqx.Module):
@@ -54,7 +48,7 @@ class Sensitivity(eqx.Module):
     gait: Gait
 
     def table(self):
-        """Rows `(field, value, derivative, elasticity)`, largest |elasticity| first."""
+        """Rows `(field, derivative, elasticity)`, largest |elasticity| first."""
         rows = []
         for name in self.gradient.__dataclass_fields__:
             rows.append(
@@ -66,15 +60,41 @@ class Sensitivity(eqx.Module):
             )
         return sorted(rows, key=lambda r: -abs(r[2]) if np.isfinite(r[2]) else 0)
 
+    def to_dict(self) -> dict:
+        """`{"output", "unit", "value", "rows"}`: the value and, per field (largest
+        |elasticity| first), `d output / d field` with its unit and the elasticity."""
+        unit = GAIT[self.output].unit
+        rows = [
+            {
+                "field": f,
+                "derivative": d,
+                "unit": derivative_unit(unit, f),
+                "elasticity": e,
+            }
+            for f, d, e in self.table()
+        ]
+        return {
+            "output": self.output,
+            "unit": unit,
+            "value": float(self.value),
+            "rows": rows,
+        }
+
     def __str__(self):
         try:
-            lines = [
-                f"d {self.output} / d field at {self.output} = {float(self.value):.6g} "
-                f"{OUTPUTS[self.output]}",
-                f"  {'field':<16}{'derivative':>16}{'elasticity':>14}",
+            unit = GAIT[self.output].unit
+            rows = [
+                (f, f"{d:#.6g}", derivative_unit(unit, f), f"{e:#.4g}")
+                for f, d, e in self.table()
             ]
-            for name, d, e in self.table():
-                lines.append(f"  {name:<16}{d:>16.6g}{e:>14.4f}")
+            width = max([len(u) for _, _, u, _ in rows] + [4])
+            lines = [
+                f"d {self.output} / d field at {self.output} = {float(self.value):#.6g} "
+                f"{OUTPUTS[self.output]}",
+                f"  {'field':<16}{'derivative':>14}  {'unit':<{width}}{'elasticity':>12}",
+            ]
+            for name, d, u, e in rows:
+                lines.append(f"  {name:<16}{d:>14}  {u:<{width}}{e:>12}")
             return "\n".join(lines)
         except Exception:
             return eqx.Module.__repr__(self)

@@ -9,7 +9,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / "jaxwalk"
 #: docs/architecture.md's layers, bottom (0) to top. Infrastructure and the result
 #: codes are at the bottom: every layer may use them.
 LAYERS = {
-    0: ("_results", "_misc", "_config", "_batch", "_cache"),
+    0: ("_results", "_misc", "_config", "_batch", "_cache", "_outputs"),
     1: ("_models", "_presets"),
     2: ("_mechanics", "_newton"),
     3: ("_hybrid",),

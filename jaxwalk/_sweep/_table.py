@@ -11,9 +11,14 @@ import numpy as np
 from .._axes import Axis
 from .._config import entry_point
 from .._gait import Gait, canonical_model
+from .._outputs import STATE, column, finite_or_none
 from .._results import RESULTS, code, from_code, is_successful
 
 __all__ = ["Sweep"]
+
+#: The table's gait columns, in its order (names and units from `_outputs`).
+_FIRST = ("speed", "slope_speed", "step_time", "step_length", "froude")
+_CONTACT = ("foot_arc", "swing_clearance", "swing_clearance_time")
 
 
 class Sweep(eqx.Module):
@@ -119,30 +124,21 @@ class Sweep(eqx.Module):
         g = self.gait
         cols = {}
         for a in self.axes:
-            unit = f" [{a.unit}]" if a.unit else ""
-            cols[a.name + unit] = self.grid(a.name).ravel()
+            cols[column(a.name, a.unit)] = self.grid(a.name).ravel()
         n, nd = math.prod(self.shape), len(self.shape)
 
         def flat(x):
             return np.asarray(x).reshape(n, *np.shape(x)[nd:])
 
-        cols.update(
-            {
-                "speed [m/s]": flat(g.speed),
-                "slope_speed [m/s]": flat(g.slope_speed),
-                "step_time [s]": flat(g.step_time),
-                "step_length [m]": flat(g.step_length),
-                "froude [1]": flat(g.froude),
-                "q1 [rad]": flat(g.state)[:, 0],
-                "q1dot [rad/s]": flat(g.state)[:, 1],
-                "q2dot [rad/s]": flat(g.state)[:, 2],
-                "spectral_radius [1]": flat(g.spectral_radius),
-                "stable": flat(g.stable),
-                "foot_arc [rad]": flat(g.foot_arc),
-                "swing_clearance [m]": flat(g.swing_clearance),
-                "swing_clearance_time [s]": flat(g.swing_clearance_time),
-            }
-        )
+        state = flat(g.state)
+        for name in _FIRST:
+            cols[column(name)] = flat(getattr(g, name))
+        for i, q in enumerate(STATE):
+            cols[column(q.name, q.unit)] = state[:, i]
+        cols[column("spectral_radius")] = flat(g.spectral_radius)
+        cols["stable"] = flat(g.stable)
+        for name in _CONTACT:
+            cols[column(name)] = flat(getattr(g, name))
         mult = flat(g.multipliers)
         for i in range(mult.shape[-1]):
             cols[f"multiplier_{i + 1}_real"] = mult[:, i].real
@@ -159,6 +155,25 @@ class Sweep(eqx.Module):
                         cols[f"elasticity_{output}_{name}"] = d * p / value
         cols["result"] = np.asarray(self.messages(), dtype=object)
         return cols
+
+    def to_dict(self) -> dict:
+        """`{"axes", "points", "rows"}`: each axis's name, unit and values, how many
+        points walk, and the table of `columns` as one dict a grid point (a value
+        that is not finite is `None`: JSON has no NaN)."""
+        cols = self.columns()
+
+        def cell(v):
+            if isinstance(v, bool | np.bool_):
+                return bool(v)
+            return v if isinstance(v, str) else finite_or_none(v)
+
+        n = math.prod(self.shape)
+        rows = [{k: cell(v[i]) for k, v in cols.items()} for i in range(n)]
+        axes = [
+            {"name": a.name, "unit": a.unit, "values": [float(v) for v in a.values]}
+            for a in self.axes
+        ]
+        return {"axes": axes, "points": n, "walk": int(self.ok.sum()), "rows": rows}
 
     def to_dataframe(self):
         """A pandas `DataFrame`, one row per grid point (needs pandas)."""
