@@ -15,6 +15,7 @@ __all__ = [
     "base_model",
     "load_model",
     "model_to_dict",
+    "with_fields",
     "write_json",
     "write_text",
 ]
@@ -71,16 +72,36 @@ def load_model(path):
     data = dict(data)
     kind = data.pop("model", "kneed")
     base = base_model(kind, data.pop("preset", None))
-    cls = MODELS[kind]
-    names = [f.name for f in dataclasses.fields(cls)]
-    unknown = sorted(set(data) - set(names))
-    if unknown:
+    model = with_fields(base, data, extra=("model", "preset"), noun="key")
+    if kind == "simplest" and "slope" not in data:
         raise ValueError(
-            f"unknown key(s) {', '.join(map(repr, unknown))} for the {kind} model; "
-            f"valid keys: model, preset, {', '.join(names)}"
+            "'slope' has no value: the simplest walker needs a slope (rad)"
         )
-    values = {}
-    for name, value in data.items():
+    return model
+
+
+def with_fields(model, values: dict, *, extra=(), noun: str = "field"):
+    """`model` with the fields in `values` (`{name: number}`, SI units) changed: the
+    checks every way of giving a walker's parameters shares (a parameter file,
+    the CLI's `--set`).
+
+    **Raises:** `ValueError` naming the problem: an unknown name (with the valid
+    ones, after `extra`, the other keys its source accepts; `noun` says what the
+    source calls them), a value that is not a finite number or has none, or a value
+    that breaks a physical rule of the walker.
+    """
+    names = [f.name for f in dataclasses.fields(model)]
+    unknown = sorted(set(values) - set(names))
+    if unknown:
+        what = (
+            f"the {type(model).kind} model" if noun == "key" else type(model).__name__
+        )
+        raise ValueError(
+            f"unknown {noun}(s) {', '.join(map(repr, unknown))} for {what}; "
+            f"valid {noun}s: {', '.join([*extra, *names])}"
+        )
+    changes = {}
+    for name, value in values.items():
         if value is None or value == "":
             raise ValueError(f"{name!r} has no value; give a number (SI units)")
         if isinstance(value, bool) or not isinstance(value, int | float):
@@ -90,12 +111,8 @@ def load_model(path):
             )
         if not math.isfinite(value):
             raise ValueError(f"{name!r} must be finite, got {value!r}")
-        values[name] = float(value)
-    if kind == "simplest" and "slope" not in values:
-        raise ValueError(
-            "'slope' has no value: the simplest walker needs a slope (rad)"
-        )
-    return dataclasses.replace(base, **values)
+        changes[name] = float(value)
+    return dataclasses.replace(model, **changes) if changes else model
 
 
 def base_model(kind="kneed", preset=None):

@@ -7,7 +7,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from jaxwalk._apps._cli import _header, _parser, main
+from jaxwalk._apps._cli import main
+from jaxwalk._apps._cli._answer import header as _header
+from jaxwalk._apps._cli._parser import parser as _parser
 
 
 def test_gait_default_is_the_gbt_walker(capsys):
@@ -280,3 +282,59 @@ def test_body_builds_the_walker_and_help_shows_an_example(capsys):
             main([command, "--help"])
         example = capsys.readouterr().out.strip().splitlines()[-1]
         assert example.startswith(f"example: jaxwalk {command}")
+
+
+def test_json_names_its_inputs_with_units_and_the_versions(capsys, tmp_path):
+    assert main(["gait", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    inputs = data["inputs"]
+    assert inputs["model"] == "kneed" and inputs["source"] == "preset gb-female"
+    assert inputs["fields"]["thigh_mass"] == {"value": 7.52, "unit": "kg"}
+    assert inputs["fields"]["slope"]["unit"] == "rad"
+    assert inputs["fields"]["thigh_inertia"]["unit"] == "kg m²"
+    assert {"jaxwalk", "jax", "diffrax", "optimistix", "equinox"} <= set(
+        data["versions"]
+    )
+    out = tmp_path / "g.json"
+    assert main(["gait", "--out", str(out)]) == 0
+    saved = json.loads(out.read_text())
+    assert saved["gait"]["speed_m_per_s"] == data["speed_m_per_s"]
+    assert saved["inputs"] == inputs and saved["versions"] == data["versions"]
+
+
+def test_sensitivity_json_gives_each_derivative_its_unit(capsys):
+    assert main(["sensitivity", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    units = {r["field"]: r["unit"] for r in data["rows"]}
+    assert units["thigh_mass"] == "m/s per kg" and units["slope"] == "m/s per rad"
+    assert units["gravity"] == "m/s per m/s²" and data["unit"] == "m/s"
+    assert data["inputs"]["fields"]["foot_radius"]["unit"] == "m"
+    assert main(["sensitivity"]) == 0
+    assert "m/s per kg m²" in capsys.readouterr().out
+
+
+def test_sweep_json_is_the_table_with_its_inputs(capsys):
+    assert main(["sweep", "--axis", "foot_radius=0.30,0.31", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["axes"] == [{"name": "foot_radius", "unit": "m", "values": [0.3, 0.31]}]
+    assert data["walk"] == 2 and len(data["rows"]) == 2
+    assert data["rows"][0]["foot_radius [m]"] == 0.3
+    assert 1.0 < data["rows"][0]["speed [m/s]"] < 2.0
+    assert data["inputs"]["model"] == "kneed" and "jax" in data["versions"]
+
+
+def test_no_gait_is_said_once_with_a_hint_that_was_not_tried(capsys):
+    argv = ["--model", "simplest", "--guess", "0.6,-0.1,0.5", "--strategy", "newton"]
+    assert main(["gait", *argv]) == 1
+    res = capsys.readouterr()
+    assert res.out == ""  # no table of NaN
+    (line,) = res.err.splitlines()
+    why, tried = line.split(". Tried ")
+    assert why.startswith("No verified gait: ") and len(why) > len("No verified gait: ")
+    assert tried.startswith("--strategy newton from --guess 0.6,-0.1,0.5, --period 1")
+    assert tried.split(". Next: ")[1].startswith("--strategy auto")
+    assert main(["gait", *argv, "--json"]) == 1
+    res = capsys.readouterr()
+    data = json.loads(res.out)
+    assert data["result"] in why and data["next"][0].startswith("--strategy auto")
+    assert data["inputs"]["guess"] == "0.6,-0.1,0.5" and len(res.err.splitlines()) == 1
