@@ -9,7 +9,7 @@
 # for what a released walker actually does (crosses: long-run mean speed).
 #
 # Foot radius is read as a fraction of the leg length (r = 0.40, 0.41, 0.42 × L);
-# `jaxwalk reproduce --out DIR` runs both readings (metres too) and writes a report.
+# `jaxwalk reproduce --out-dir DIR` runs both readings (metres too) and writes a report.
 #
 # Set `JAXWALK_QUICK=1` for a 3-point, 40-step version (what CI runs).
 

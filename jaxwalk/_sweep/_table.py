@@ -157,9 +157,10 @@ class Sweep(eqx.Module):
         return cols
 
     def to_dict(self) -> dict:
-        """`{"axes", "points", "rows"}`: each axis's name, unit and values, how many
-        points walk, and the table of `columns` as one dict a grid point (a value
-        that is not finite is `None`: JSON has no NaN)."""
+        """`{"axes", "points", "walk", "rows"}`: each axis's name, unit and values,
+        the number of grid points and of those that walk (verified gaits), and the
+        table of `columns` as one dict a grid point (a value that is not finite is
+        `None`: JSON has no NaN)."""
         cols = self.columns()
 
         def cell(v):
