@@ -8,6 +8,7 @@ import jax.numpy as jnp
 import jax.tree_util as jtu
 
 from ._hybrid import step
+from ._outputs import FIRST_ORDER
 from ._results import RESULTS
 
 __all__ = [
@@ -87,11 +88,6 @@ def stride_ended(result):
     for r in _ENDED:
         ended = ended | (result == r)
     return ended
-
-
-#: The gait outputs that are smooth functions of `(x*, model)` through one stride,
-#: in the order of `output_values`.
-FIRST_ORDER = ("speed", "slope_speed", "step_time", "step_length", "froude")
 
 
 def horizontal_speed(model, length, time):

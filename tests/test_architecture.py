@@ -13,7 +13,16 @@ PACKAGE = Path(__file__).resolve().parent.parent / "jaxwalk"
 #: sits below the applications: `jw.reproduce` is a lazy attribute, so importing
 #: jaxwalk imports none of them.
 LAYERS = {
-    0: ("_results", "_misc", "_config", "_batch", "_cache", "_version", "_strategies"),
+    0: (
+        "_results",
+        "_misc",
+        "_config",
+        "_batch",
+        "_cache",
+        "_version",
+        "_strategies",
+        "_outputs",
+    ),
     1: ("_models",),
     2: ("_presets", "_mechanics", "_newton", "_integrator"),
     3: ("_hybrid",),

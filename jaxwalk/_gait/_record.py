@@ -6,6 +6,7 @@ import numpy as np
 from jaxtyping import Array, Bool, Complex, Float, Int
 
 from .._hybrid import StepRecord
+from .._outputs import gait_dict
 from .._results import RESULTS, code, is_successful
 from .._strategies import Found
 
@@ -76,6 +77,16 @@ class Gait(eqx.Module):
     def ok(self) -> jax.Array:
         """Boolean array: a verified gait (elementwise for a batch of gaits)."""
         return is_successful(self.result)
+
+    def to_dict(self) -> dict:
+        """The gait as JSON-ready values with the units in the keys
+        (`speed_m_per_s`; the convention of `Sweep.to_csv` and the CLI's
+        `--json`), its result and the attempt that found it in words."""
+        return gait_dict(
+            self,
+            result=RESULTS[self.result] or "verified",
+            strategy=Found(int(self.strategy)).description,
+        )
 
     def __str__(self):
         try:
