@@ -22,9 +22,9 @@ from ._design import fastest_stable as fastest_stable
 from ._distributed import sweep_across_processes as sweep_across_processes
 from ._find import find_gait as find_gait
 from ._gait import Gait as Gait
-from ._hybrid import WALKING as WALKING
-from ._hybrid import Integrator as Integrator
 from ._hybrid import StepRecord as StepRecord
+from ._integrator import WALKING as WALKING
+from ._integrator import Integrator as Integrator
 from ._io import load_model as load_model
 from ._io import model_to_dict as model_to_dict
 from ._io import write_json as write_json

@@ -14,7 +14,7 @@ from ._cache import cached
 from ._config import entry_point
 from ._find import solve_with_strategy
 from ._gait import Gait, gait_at
-from ._hybrid import Integrator
+from ._integrator import Integrator
 from ._misc import nan_where
 from ._outputs import GAIT, SENSITIVE, derivative_unit
 from ._strategies import Strategy

@@ -34,6 +34,22 @@ GBT_FEMALE = dict(
 )
 
 
+def _angles(phase, q):
+    """The segment angles `(q1, q2, q3)` `(3,)`: the stance leg's, swing thigh's
+    and swing shank's (the shank's is the thigh's with the knee locked)."""
+    return jnp.stack([q[0], q[1], q[2] if phase == KNEE_FREE else q[1]])
+
+
+class _Joints(eqx.Module):
+    """The joints in the slope frame: the stance foot's arc `center`, the `hip`,
+    the swing `knee` and the swing foot's arc centre `swing_center`."""
+
+    center: jax.Array
+    hip: jax.Array
+    knee: jax.Array
+    swing_center: jax.Array
+
+
 class KneedWalker(AbstractWalker):
     """Kneed passive walker (McGeer 1990; Hsu Chen 2007; the paper's Fig. 2).
 
@@ -88,17 +104,18 @@ class KneedWalker(AbstractWalker):
         it, is_ = self.thigh_inertia, self.shank_inertia
         return m, jnp.stack([0.0 * it, it, is_, it, is_])
 
-    def _joints(self, phase, q):
-        q1, q2 = q[0], q[1]
-        q3 = q[2] if phase == KNEE_FREE else q[1]
+    def _joints(self, phase, q) -> "_Joints":
+        q1, q2, q3 = _angles(phase, q)
         lt, ls, r = self.thigh_length, self.shank_length, self.foot_radius
         center = rolling_center(q1, r)
         hip = center + (self.length() - r) * up(q1)
         knee = hip - lt * up(q2)
-        return q1, q2, q3, center, hip, knee, knee - (ls - r) * up(q3)
+        return _Joints(center, hip, knee, knee - (ls - r) * up(q3))
 
     def pose(self, phase, q):
-        q1, q2, q3, _, hip, knee, _ = self._joints(phase, q)
+        q1, q2, q3 = _angles(phase, q)
+        joints = self._joints(phase, q)
+        hip, knee = joints.hip, joints.knee
         ct, cs, lt = self.thigh_com, self.shank_com, self.thigh_length
         pos = jnp.stack(
             [
@@ -135,13 +152,13 @@ class KneedWalker(AbstractWalker):
         return rolling_equations(consts, self.gravity, self.slope, q, qd)
 
     def points(self, phase, q):
-        q1, _, _, center, hip, knee, swing_center = self._joints(phase, q)
+        joints = self._joints(phase, q)
         return dict(
-            hip=hip,
-            stance_center=center,
-            swing_center=swing_center,
-            stance_knee=hip - self.thigh_length * up(q1),
-            swing_knee=knee,
+            hip=joints.hip,
+            stance_center=joints.center,
+            swing_center=joints.swing_center,
+            stance_knee=joints.hip - self.thigh_length * up(q[0]),
+            swing_knee=joints.knee,
         )
 
     def guard(self, phase, q, qd):

@@ -48,7 +48,7 @@ def build_model(args):
     if args.params is not None:
         model = load_model(args.params)
     elif args.body is not None:
-        model = jw.presets.from_body(*_parse_body(args.body), table=args.table)
+        model = jw.presets.from_body(**_parse_body(args.body), table=args.table)
     else:
         # The kneed walker's preset; each other class's anchor walker (Bhounsule's
         # compass walker, Garcia's simplest walker at slope 0.009).
@@ -84,7 +84,7 @@ def _refuse_impossible(model):
 
 
 def _parse_body(text):
-    """`HEIGHT,MASS,SEX` (m, kg, female|male) for `presets.from_body`."""
+    """`HEIGHT,MASS,SEX` (m, kg, female|male) as `presets.from_body`'s keywords."""
     parts = [p.strip() for p in text.split(",")]
     if len(parts) != 3:
         raise UserError(
@@ -99,7 +99,7 @@ def _parse_body(text):
         ) from None
     if not (height > 0 and mass > 0 and math.isfinite(height + mass)):
         raise UserError(f"--body: height and mass must be positive; got {text!r}")
-    return height, mass, parts[2].lower()
+    return dict(height=height, mass=mass, sex=parts[2].lower())
 
 
 def parse_guess(text):
