@@ -5,7 +5,7 @@ A sweep solves the gait on the grid (speed, multipliers, result codes). Between
 neighbouring grid points along the first parameter, a sign change of a test
 function (`test_function` of the multipliers: fold, period doubling,
 Neimark–Sacker), or a verified gait next to one that fails a physical check
-(`CONSTRAINT_CODES`), is a crossing of a boundary; a verified gait next to a point
+(a `Constraint`'s `code`), is a crossing of a boundary; a verified gait next to a point
 with no gait at all may have a fold between them, or, when there is none, the end
 of its family at a physical check (found by continuing the family across the
 cell). From the first crossing of each kind not yet near a traced curve,
@@ -17,16 +17,12 @@ import equinox as eqx
 import numpy as np
 
 from ._axes import as_axis, measure
-from ._boundary import (
-    BOUNDARY_KINDS,
-    CONSTRAINT_CODES,
-    bifurcation_curve,
-    has_knee_lock,
-)
+from ._boundary import BOUNDARY_KINDS, bifurcation_curve
 from ._config import entry_point
-from ._continuation import BranchPoint, complex_pair
+from ._continuation import BranchPoint
 from ._gait import canonical_model
 from ._hybrid import Integrator
+from ._kinds import KINDS, Bifurcation, Constraint, boundary_kind
 from ._results import code
 from ._sweep import Sweep, sweep
 
@@ -86,28 +82,22 @@ class Atlas(eqx.Module):
         return "\n".join(lines)
 
 
-def _test_values(mult):
-    """Fold, period-doubling and Neimark–Sacker functions from multipliers `(..., 3)`
-    (the products they equal: `Π(λ-1)`, `Π(λ+1)`, `Π_{i<j}(λ_iλ_j - 1)`)."""
-    fold = np.prod(mult - 1, axis=-1).real
-    pd = np.prod(mult + 1, axis=-1).real
-    pairs = [(0, 1), (0, 2), (1, 2)]
-    ns = np.prod([mult[..., i] * mult[..., j] - 1 for i, j in pairs], axis=0).real
-    return {"fold": fold, "period_doubling": pd, "neimark_sacker": ns}
-
-
 def _crossings(values_a, values_b, states, mult, ok, codes, kinds):
     """Boundary crossings between neighbours along the first parameter:
-    `[(kind, BranchPoint at the verified side, b value, cell)]`."""
-    tests = _test_values(mult)
-    constraint_codes = {int(code(c)) for c in CONSTRAINT_CODES.values()}
+    `[(BoundaryKind, BranchPoint at the verified side, b value, cell)]`."""
+    kinds = [boundary_kind(k) for k in kinds]
+    # (A bifurcation's test function from the multipliers: the product it equals.)
+    tests = {
+        k.name: k.of_multipliers(mult) for k in kinds if isinstance(k, Bifurcation)
+    }
+    constraint_codes = {int(code(k.code)) for k in KINDS if isinstance(k, Constraint)}
     out = []
     for j, b in enumerate(values_b):
         for i in range(len(values_a) - 1):
             both = ok[i, j] and ok[i + 1, j]
             for kind in kinds:
                 one = ok[i, j] != ok[i + 1, j]
-                if kind == "fold" and one:
+                if isinstance(kind, Bifurcation) and kind.ends_family and one:
                     # A fold ends the gaits: a verified point next to one with no
                     # gait (no check failing) may have one between them.
                     src = i if ok[i, j] else i + 1
@@ -115,20 +105,18 @@ def _crossings(values_a, values_b, states, mult, ok, codes, kinds):
                     if failed in constraint_codes:
                         continue
                     value, state = values_a[src], states[src, j]
-                elif BOUNDARY_KINDS[kind] == "bifurcation":
-                    f = tests[kind][:, j]
+                elif isinstance(kind, Bifurcation):
+                    f = tests[kind.name][:, j]
                     if not both or np.sign(f[i]) == np.sign(f[i + 1]):
                         continue
-                    if kind == "neimark_sacker" and not (
-                        complex_pair(mult[i, j]) or complex_pair(mult[i + 1, j])
-                    ):
+                    if not (kind.genuine(mult[i, j]) or kind.genuine(mult[i + 1, j])):
                         continue
                     s = f[i] / (f[i] - f[i + 1])  # linear zero in the cell
                     value = values_a[i] + s * (values_a[i + 1] - values_a[i])
                     state = states[i, j] + s * (states[i + 1, j] - states[i, j])
                     src = i
                 else:
-                    limit = int(code(CONSTRAINT_CODES[kind]))
+                    limit = int(code(kind.code))
                     if ok[i, j] and not ok[i + 1, j] and codes[i + 1, j] == limit:
                         src = i
                     elif ok[i + 1, j] and not ok[i, j] and codes[i, j] == limit:
@@ -137,7 +125,7 @@ def _crossings(values_a, values_b, states, mult, ok, codes, kinds):
                         continue
                     value, state = values_a[src], states[src, j]
                 point = BranchPoint(
-                    kind=kind,
+                    kind=kind.name,
                     value=np.asarray(value, dtype=float),
                     state=np.asarray(state, dtype=float),
                     multipliers=np.asarray(mult[src, j]),
@@ -217,8 +205,7 @@ def atlas(
             f"unknown boundary kinds {sorted(unknown)}; choose from "
             f"{', '.join(BOUNDARY_KINDS)}"
         )
-    if not has_knee_lock(model):
-        kinds = tuple(k for k in kinds if k != "knee_clearance")
+    kinds = tuple(k for k in kinds if boundary_kind(k).missing(model) is None)
     s = sweep(
         model,
         **{a_name: va, b_name: vb},
@@ -243,14 +230,14 @@ def atlas(
         tol=tol,
         integrator=integrator,
     )
-    constraints = [k for k in kinds if BOUNDARY_KINDS[k] == "constraint"]
+    constraints = [k for k in kinds if isinstance(boundary_kind(k), Constraint)]
     apply_a = as_axis(model, a_name, [0.0]).apply
     curves = []
     for kind, point, value_b, (i, _) in _crossings(
         va, vb, states, mult, ok, codes, kinds
     ):
         a0 = float(point.value)
-        if _covered(curves, kind, a0, value_b, cell):
+        if _covered(curves, kind.name, a0, value_b, cell):
             continue
         c = _trace(
             model,
@@ -261,7 +248,7 @@ def atlas(
             max_shift=2 * cell[0],
             **options,
         )
-        if c is None and kind == "fold":
+        if c is None and isinstance(kind, Bifurcation) and kind.ends_family:
             # No fold in the cell: the family may end at a physical check, which
             # the sweep saw as Newton not converging (its warm start was past the
             # end). Continue the family from the verified side across the cell.

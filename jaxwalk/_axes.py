@@ -40,6 +40,8 @@ class Axis(eqx.Module):
     - `apply(model, value) -> model`: the changed walker (concrete values; it may
       raise `ValueError` for a non-physical one, which a sweep records per point).
     - `order`: axes are applied in increasing order (ties keep the given order).
+    - `read(model) -> value`: the axis's value on a walker, the inverse of `apply`
+      (`measure`; `None`: the axis cannot say).
     """
 
     name: str = eqx.field(static=True)
@@ -47,6 +49,7 @@ class Axis(eqx.Module):
     apply: Callable = eqx.field(static=True)
     unit: str = eqx.field(static=True, default="")
     order: int = eqx.field(static=True, default=0)
+    read: Callable | None = eqx.field(static=True, default=None)
 
     def __check_init__(self):
         v = self.values
@@ -63,6 +66,15 @@ class Axis(eqx.Module):
                 f"axis {self.name!r} has the value {float(unique[counts > 1][0])!r} more than "
                 "once; give each value once."
             )
+
+    def measure(self, model) -> float:
+        """The value of this axis on `model` (its units).
+
+        **Raises:** `ValueError` where the axis has no `read` or `model` lacks what
+        it measures."""
+        if self.read is None:
+            raise ValueError(f"axis {self.name!r} cannot measure a walker")
+        return float(self.read(model))
 
 
 def _values(values):
@@ -103,6 +115,16 @@ class SetField:
         return _replace(_check_field(model, self.name), **{self.name: value})
 
 
+@dataclasses.dataclass(frozen=True)
+class GetField:
+    """`read` of a field axis: the value of the model's field `name`."""
+
+    name: str
+
+    def __call__(self, model):
+        return getattr(_check_field(model, self.name), self.name)
+
+
 class FieldAt(eqx.Module):
     """`SetField` inside a compiled program: sets the model's float field number
     `index` (the order of `dataclasses.fields`), an argument of the program, not
@@ -140,7 +162,11 @@ def program_apply(model, apply):
 def field(name: str, values) -> Axis:
     """Sweep the model field `name` over `values` (its own units)."""
     return Axis(
-        name=name, values=_values(values), apply=SetField(name), unit=_unit(name)
+        name=name,
+        values=_values(values),
+        apply=SetField(name),
+        unit=_unit(name),
+        read=GetField(name),
     )
 
 
@@ -206,6 +232,30 @@ def _foot_fraction(model, fraction):
     return _replace(model, foot_radius=fraction * model.length())
 
 
+# Their inverses (`Axis.read`): an axis's value on a walker.
+def _shank_of(model):
+    _need(model, "shank_length")
+    return model.shank_length
+
+
+def _shank_fixed_leg_of(model):
+    _need(model, "shank_length_fixed_leg")
+    return model.shank_length
+
+
+def _shank_ratio_of(model):
+    _need(model, "shank_ratio")
+    return model.shank_length / (model.thigh_length + model.shank_length)
+
+
+def _leg_length_of(model):
+    return model.length()
+
+
+def _foot_fraction_of(model):
+    return model.foot_radius / model.length()
+
+
 def shank_length(values, *, keep: str = "thigh") -> Axis:
     """Shank length (knee to sole, i.e. shank + foot height), m.
 
@@ -213,18 +263,23 @@ def shank_length(values, *, keep: str = "thigh") -> Axis:
     `keep="leg"`: the leg length is fixed and the thigh takes up the difference.
     """
     if keep == "thigh":
-        apply, name = _shank_at_fixed_thigh, "shank_length"
+        apply, read, name = _shank_at_fixed_thigh, _shank_of, "shank_length"
     elif keep == "leg":
-        apply, name = _shank_at_fixed_leg, "shank_length_fixed_leg"
+        apply, read = _shank_at_fixed_leg, _shank_fixed_leg_of
+        name = "shank_length_fixed_leg"
     else:
         raise ValueError(f"keep must be 'thigh' or 'leg', got {keep!r}")
-    return Axis(name=name, values=_values(values), apply=apply, unit="m")
+    return Axis(name=name, values=_values(values), apply=apply, unit="m", read=read)
 
 
 def shank_ratio(values) -> Axis:
     """Shank length / leg length at fixed leg length (dimensionless)."""
     return Axis(
-        name="shank_ratio", values=_values(values), apply=_shank_ratio, unit="1"
+        name="shank_ratio",
+        values=_values(values),
+        apply=_shank_ratio,
+        unit="1",
+        read=_shank_ratio_of,
     )
 
 
@@ -240,7 +295,9 @@ def leg_length(values, *, scale_foot: bool = False) -> Axis:
         apply, name = _leg_length_scaled_foot, "leg_length_scaled_foot"
     else:
         apply, name = _leg_length, "leg_length"
-    return Axis(name=name, values=_values(values), apply=apply, unit="m")
+    return Axis(
+        name=name, values=_values(values), apply=apply, unit="m", read=_leg_length_of
+    )
 
 
 def foot_radius_fraction(values) -> Axis:
@@ -251,6 +308,7 @@ def foot_radius_fraction(values) -> Axis:
         apply=_foot_fraction,
         unit="× leg length",
         order=1,
+        read=_foot_fraction_of,
     )
 
 
@@ -283,18 +341,5 @@ def as_axis(model, name, values) -> Axis:
 def measure(model, name) -> float:
     """The value on `model` of a model field or a derived axis `name` (its units),
     e.g. `measure(gb_female(), "leg_length")`: the start of a continuation or a
-    design in that axis."""
-    if name in model.__dataclass_fields__:
-        return float(getattr(model, name))
-    if name in ("leg_length", "leg_length_scaled_foot"):
-        return float(model.length())
-    if name == "foot_radius_fraction":
-        return float(model.foot_radius / model.length())
-    if name in ("shank_ratio", "shank_length_fixed_leg"):
-        _need(model, name)
-        shank = float(model.shank_length)
-        if name == "shank_length_fixed_leg":
-            return shank
-        return shank / float(model.thigh_length + model.shank_length)
-    as_axis(model, name, [0.0])  # raises: the name is neither
-    raise ValueError(f"no value of {name!r} on {type(model).__name__}")
+    design in that axis (the axis's own `Axis.measure`)."""
+    return as_axis(model, name, [0.0]).measure(model)

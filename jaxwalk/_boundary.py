@@ -7,8 +7,8 @@ solution curve of four equations in five unknowns,
 
     P^k(x; a, b) - x = 0,    g(x; a, b) = 0,
 
-followed by pseudo-arclength continuation as `continuation` follows a branch. The
-test function `g` says which boundary:
+a problem (`BoundaryCurve`) for the arclength engine that follows branches
+(`_arclength`). The kind's equation `g` (`_kinds.KINDS`) says which boundary:
 
 - `"fold"`: `det(DP - I)` (a multiplier through +1, where two gaits meet);
 - `"period_doubling"`: `det(DP + I)` (a multiplier through -1);
@@ -27,131 +27,85 @@ system (for Newton and the tangent) is its forward-mode derivative again, so sec
 derivatives of the stride map enter exactly.
 """
 
+from typing import ClassVar
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._axes import as_axis, measure, program_apply
-from ._cache import cached
-from ._config import entry_point
-from ._continuation import (
-    EASY,
-    GROW,
-    NEAR,
-    NEAR_FLOOR,
-    SCALE_FLOOR,
-    BranchPoint,
-    complex_pair,
-    continuation,
+from ._arclength import (
+    ArclengthProblem,
+    correct,
+    follow,
     null_tangent,
-    test_function,
+    scale_of,
 )
-from ._gait import canonical_model, stride_outputs, verify_gait
+from ._axes import as_axis, measure, program_apply
+from ._config import entry_point
+from ._continuation import BranchPoint, continuation, gait_record
+from ._gait import canonical_model
 from ._hybrid import Integrator
+from ._kinds import (
+    BOUNDARY_KINDS,
+    KINDS,
+    Bifurcation,
+    boundary_kind,
+    has_knee_lock,
+)
 from ._results import RESULTS, is_successful
 from ._stride import stride_power
 
 __all__ = [
     "BOUNDARY_KINDS",
-    "CONSTRAINT_CODES",
+    "BoundaryCurve",
     "Curve",
     "bifurcation_curve",
     "has_knee_lock",
 ]
 
-#: The boundaries `bifurcation_curve` follows: the three where a multiplier leaves
-#: the unit circle, then the physical checks (`RESULTS` codes) a gait can end at.
-BOUNDARY_KINDS = {
-    "fold": "bifurcation",
-    "period_doubling": "bifurcation",
-    "neimark_sacker": "bifurcation",
-    "knee_clearance": "constraint",
-    "contact_angle": "constraint",
-}
-
-#: The failure a constraint boundary's gait meets on its far side.
-CONSTRAINT_CODES = {
-    "knee_clearance": RESULTS.foot_below_ground_at_knee_lock,
-    "contact_angle": RESULTS.lies_down,
-}
-
 #: The start's correction onto the curve may move `a` by at most this fraction of
 #: its scale (a constraint start is the last point of a branch, ~1e-6 from the edge;
 #: further means the branch ended at another check).
 _START_GAP = 1e-2
-#: Newton iterations per correction. The step control (scale floor, acceptance
-#: near the prediction, growth after an easy correction) is `continuation`'s.
-_NEWTON_STEPS = 12
 
 
-def _boundary_values(dp, records, integrator):
-    """Every kind's test function or margin at one gait, in `BOUNDARY_KINDS` order
-    (the kind enters the compiled program as an index into these, so that one
-    program serves every kind)."""
-    return jnp.stack(
-        [
-            test_function("fold", dp),
-            test_function("period_doubling", dp),
-            test_function("neimark_sacker", dp),
-            jnp.min(records.knee_clearance),
-            integrator.max_contact_angle - jnp.max(records.contact_angle),
-        ]
-    )
+class BoundaryCurve(ArclengthProblem):
+    """The `kind` boundary: `F(z) = [P^k(x; a, b) - x; g(x; a, b)] = 0` in `z = (x,
+    a / s_a, b / s_b)`, `g` the kind's `equation`. The kind enters the program as
+    its position in `KINDS` (`which`, an array), so one program serves every kind;
+    field parameters enter as indices (`program_apply`), so a walker class's curves
+    in any two fields share it."""
 
+    model: eqx.Module
+    applies: tuple
+    scales: jax.Array
+    which: jax.Array
+    period: int = eqx.field(static=True)
+    tol: float = eqx.field(static=True)
+    integrator: Integrator
+    newton_steps: ClassVar[int] = 12
 
-#: A constraint curve is where the margin equals this (m or rad), just inside the
-#: feasible side, not exactly 0: there the check itself passes without doubt, so
-#: every other check of the gait is judged too (the step's checks run in order,
-#: and a failed one hides those after it). Where another check fails first, the
-#: curve has met a second boundary and ends. The curve moves by ~1e-9 / |∂margin/∂p|,
-#: far below any parameter resolution that matters.
-_INSIDE = 1e-9
-_OFFSETS = np.asarray([0.0, 0.0, 0.0, _INSIDE, _INSIDE])
+    def walker(self, z):
+        (apply_a, apply_b), (s_a, s_b) = self.applies, self.scales
+        return apply_b(apply_a(self.model, z[-2] * s_a), z[-1] * s_b)
 
+    def residual(self, z):
+        m = self.walker(z)
+        x = z[:-2]
 
-def _walker(model, applies, scales, z):
-    (apply_a, apply_b), (s_a, s_b) = applies, scales
-    return apply_b(apply_a(model, z[-2] * s_a), z[-1] * s_b)
+        def stride(x_):
+            xk, records = stride_power(m, x_, self.period, self.integrator)
+            return xk, (xk, records)
 
+        dp, (xk, records) = jax.jacfwd(stride, has_aux=True)(x)
+        g = jnp.stack([k.equation(dp, records, self.integrator) for k in KINDS])
+        return jnp.concatenate([xk - x, g[self.which][None]]), (dp, records, m)
 
-def _system(model, applies, scales, kind, period, integrator, z):
-    """`(F (4,), (DP, records, walker))`: the defining equations at `z` (`kind`: an
-    index into `BOUNDARY_KINDS`, traced)."""
-    m = _walker(model, applies, scales, z)
-    x = z[:-2]
-
-    def stride(x_):
-        xk, records = stride_power(m, x_, period, integrator)
-        return xk, (xk, records)
-
-    dp, (xk, records) = jax.jacfwd(stride, has_aux=True)(x)
-    g = (_boundary_values(dp, records, integrator) - _OFFSETS)[kind]
-    return jnp.concatenate([xk - x, g[None]]), (dp, records, m)
-
-
-@cached("boundary-evaluate")
-@eqx.filter_jit
-def _evaluate(model, applies, scales, kind, period, tol, integrator, z):
-    """Equations, their Jacobian `(4, 5)`, multipliers, outputs and verification."""
-    jac, (f, (dp, records, m)) = jax.jacfwd(
-        lambda z_: (
-            (out := _system(model, applies, scales, kind, period, integrator, z_))[0],
-            out,
-        ),
-        has_aux=True,
-    )(z)
-    x = z[:-2]
-    result, _ = verify_gait(m, x, records, jnp.max(jnp.abs(f[:-1])), tol, period)
-    out = stride_outputs(m, records)
-    return dict(
-        f=f,
-        jac=jac,
-        multipliers=jnp.linalg.eigvals(dp),
-        speed=out["speed"],
-        step_time=out["step_time"],
-        result=result,
-    )
+    def record(self, z, f, jacobian, aux):
+        dp, records, m = aux
+        residual = jnp.max(jnp.abs(f[:-1]))
+        return gait_record(m, z[:-2], records, dp, residual, self.tol, self.period)
 
 
 class Curve(eqx.Module):
@@ -191,32 +145,6 @@ class Curve(eqx.Module):
             f"{self.points[:, 1].max():.6g}; ends: {self.stopped[0]} / "
             f"{self.stopped[1]}"
         )
-
-
-def _newton(evaluate, z_pred, t, tol):
-    """Newton on `[F(z); t · (z - z_pred)] = 0` from `z_pred` (host loop, one compiled
-    evaluation per iteration): `(z, evaluation at z, converged, iterations)`."""
-    z = z_pred
-    for i in range(_NEWTON_STEPS):
-        ev = evaluate(z)
-        f = np.asarray(ev["f"])
-        if not np.all(np.isfinite(f)):
-            return z, ev, False, i
-        a = np.vstack([np.asarray(ev["jac"]), t])
-        rhs = np.concatenate([f, [np.dot(t, z - z_pred)]])
-        try:
-            dz = np.linalg.solve(a, rhs)
-        except np.linalg.LinAlgError:
-            return z, ev, False, i
-        z = z - dz
-        if np.max(np.abs(dz)) <= tol * (1 + np.max(np.abs(z))):
-            return z, evaluate(z), True, i + 1
-    return z, ev, False, _NEWTON_STEPS
-
-
-def _accepted(ev):
-    """The point is a verified gait (a constraint curve's sits `_INSIDE` its check)."""
-    return bool(is_successful(ev["result"]))
 
 
 @entry_point
@@ -267,130 +195,108 @@ def bifurcation_curve(
     **Raises:** `ValueError` for an unknown kind or parameter, a start of another
     kind, or no boundary of this kind before `search`.
     """
-    if kind not in BOUNDARY_KINDS:
-        raise ValueError(
-            f"unknown boundary kind {kind!r}; choose one of {', '.join(BOUNDARY_KINDS)}"
-        )
+    kind = boundary_kind(kind)
     if len(parameters) != 2 or parameters[0] == parameters[1]:
         raise ValueError(f"parameters must be two different names, got {parameters!r}")
     model = canonical_model(model)
     a_name, b_name = parameters
     applies = tuple(as_axis(model, n, [0.0]).apply for n in parameters)
-    if kind == "knee_clearance" and not has_knee_lock(model):
-        raise ValueError(f"{type(model).__name__} has no knee lock")
+    lacks = kind.missing(model)
+    if lacks is not None:
+        raise ValueError(f"{type(model).__name__} has no {lacks}")
     b0 = measure(model, b_name) if value_b is None else float(value_b)
     if start is None:
         if search is None:
             raise ValueError("give start= (a BranchPoint) or search= (a value of a)")
         at_b = canonical_model(applies[1](model, b0))
         start = _find_start(at_b, kind, a_name, search, guess, period, tol, integrator)
-    elif start.kind != kind:
-        raise ValueError(f"start is a {start.kind} point, not a {kind} point")
+    elif start.kind != kind.name:
+        raise ValueError(f"start is a {start.kind} point, not a {kind.name} point")
     a0 = float(start.value)
-    scales = tuple(max(abs(v), SCALE_FLOOR) for v in (a0, b0))
+    scales = (scale_of(a0), scale_of(b0))
     if bounds is None:
         bounds = tuple(
             tuple(sorted((v * 0.5, v * 1.5))) if v else (-1.0, 1.0) for v in (a0, b0)
         )
     box = np.asarray(bounds, dtype=float)
-
-    # Field parameters enter the program as indices (`program_apply`): a walker
-    # class's curves in any two fields share one compiled program.
-    program_applies = tuple(program_apply(model, a) for a in applies)
-
-    def evaluate(z):
-        return _evaluate(
-            model,
-            program_applies,
-            np.asarray(scales),
-            jnp.asarray(list(BOUNDARY_KINDS).index(kind)),
-            int(period),
-            tol,
-            integrator,
-            jnp.asarray(z),
-        )
+    problem = BoundaryCurve(
+        model=model,
+        applies=tuple(program_apply(model, a) for a in applies),
+        scales=np.asarray(scales),
+        which=np.asarray([k.name for k in KINDS].index(kind.name)),
+        period=int(period),
+        tol=tol,
+        integrator=integrator,
+    )
 
     z0 = np.concatenate([np.asarray(start.state), [a0 / scales[0], b0 / scales[1]]])
     # The start lies on the curve up to the 1-D locator's tolerance: correct it
     # across the curve (orthogonal to b).
-    z0, ev0, ok, _ = _newton(evaluate, z0, np.eye(5)[-1], tol)
+    across = np.eye(5)[-1]
+    first = correct(problem, z0, across)
     shift = _START_GAP * scales[0] if max_shift is None else float(max_shift)
-    near = abs(z0[-2] * scales[0] - a0) <= shift
-    if not (ok and near and _accepted(ev0)):
+    near = abs(first.y[-2] * scales[0] - a0) <= shift
+    if not (first.verified and near):
+        ok = first.converged
         raise ValueError(
-            f"no {kind} boundary at {a_name} = {a0:.6g} ({b_name} = {b0:.6g}): "
+            f"no {kind.name} boundary at {a_name} = {a0:.6g} ({b_name} = {b0:.6g}): "
             f"Newton from the start {'converged' if ok else 'did not converge'}"
-            f"{'' if near else ' far from it'}; the gait there: {_explain(ev0)}"
+            f"{'' if near else ' far from it'}; the gait there: {_explain(first)}"
         )
-    t0 = null_tangent(ev0["jac"], np.eye(5)[-1])
+    t0 = null_tangent(first.jacobian, across)
 
-    def follow(t_first):
-        z, t, ev = z0, t_first, ev0
-        pts, step, why = [], ds, f"reached max_points = {max_points}"
-        while len(pts) < max_points:
-            z_new = None
-            while step >= ds_min:
-                z_pred = z + step * t
-                z_try, ev_try, ok, n = _newton(evaluate, z_pred, t, tol)
-                close = np.linalg.norm(z_try - z_pred) < NEAR * step + NEAR_FLOOR
-                if ok and close and _accepted(ev_try):
-                    z_new = z_try
-                    break
-                step /= 2
-            if z_new is None:
-                why = (
-                    f"no boundary point beyond (step below ds_min = {ds_min:g}): "
-                    f"{_explain(ev_try)}"
-                )
-                break
-            t = null_tangent(ev_try["jac"], t)
-            z, ev = z_new, ev_try
-            pts.append((z, ev))
-            if n <= EASY:
-                step = min(step * GROW, ds_max)
-            ab = z[-2:] * np.asarray(scales)
-            if np.any(ab < box[:, 0]) or np.any(ab > box[:, 1]):
-                why = "left the bounds"
-                break
-        return pts, why
+    def outside(point):
+        ab = point.y[-2:] * np.asarray(scales)
+        if np.any(ab < box[:, 0]) or np.any(ab > box[:, 1]):
+            return "left the bounds"
+        return None
 
-    back, why_back = follow(-t0)
-    fwd, why_fwd = follow(t0)
-    pts = [*back[::-1], (z0, ev0), *fwd]
-    zs = np.stack([p[0] for p in pts])
-    evs = [p[1] for p in pts]
-    mult = np.stack([np.asarray(e["multipliers"]) for e in evs])
+    def half(tangent):
+        path = follow(
+            problem,
+            first,
+            tangent,
+            ds=ds,
+            ds_min=ds_min,
+            ds_max=ds_max,
+            max_points=max_points,
+            until=outside,
+        )
+        if path.reason is not None:
+            why = path.reason
+        elif path.stalled:
+            why = (
+                f"no boundary point beyond (step below ds_min = {ds_min:g}): "
+                f"{_explain(path.last_try)}"
+            )
+        else:
+            why = f"reached max_points = {max_points}"
+        return path.points, why
+
+    back, why_back = half(-t0)
+    fwd, why_fwd = half(t0)
+    points = [*back[::-1], first, *fwd]
+    zs = np.stack([p.y for p in points])
+    mult = np.stack([np.asarray(p.record.multipliers) for p in points])
     return Curve(
-        kind=kind,
-        family=BOUNDARY_KINDS[kind],
+        kind=kind.name,
+        family=kind.family,
         parameters=(a_name, b_name),
         points=zs[:, -2:] * np.asarray(scales),
         states=zs[:, :-2],
         multipliers=mult,
-        speed=np.array([float(e["speed"]) for e in evs]),
-        step_time=np.array([float(e["step_time"]) for e in evs]),
-        complex=np.array([_is_complex(kind, m) for m in mult]),
+        speed=np.array([float(p.record.speed) for p in points]),
+        step_time=np.array([float(p.record.step_time) for p in points]),
+        complex=np.array([kind.genuine(m) for m in mult]),
         stopped=(why_back, why_fwd),
         period=int(period),
     )
 
 
-def has_knee_lock(model):
-    """The walker has a phase that ends in an impact without swapping legs."""
-    plans = [model.impact_plan(p) for p in range(model.n_phases)]
-    return any(p is not None and not p[1] for p in plans)
-
-
-def _is_complex(kind, mult):
-    if kind != "neimark_sacker":
-        return True
-    return complex_pair(mult)
-
-
-def _explain(ev):
-    if bool(is_successful(ev["result"])):
+def _explain(point):
+    if point is None or bool(is_successful(point.record.result)):
         return "the corrector did not converge near the curve"
-    return RESULTS[ev["result"]]
+    return RESULTS[point.record.result]
 
 
 def _find_start(model, kind, a_name, search, guess, period, tol, integrator):
@@ -404,25 +310,25 @@ def _find_start(model, kind, a_name, search, guess, period, tol, integrator):
         tol=tol,
         integrator=integrator,
     )
-    if BOUNDARY_KINDS[kind] == "bifurcation":
+    if isinstance(kind, Bifurcation):
         for p in branch.special:
-            if p.kind == kind:
+            if p.kind == kind.name:
                 return p
         raise ValueError(
-            f"no {kind} on the branch from {a_name} = {branch.values[0]:.6g} to "
+            f"no {kind.name} on the branch from {a_name} = {branch.values[0]:.6g} to "
             f"{branch.values[-1]:.6g} ({branch.stopped})"
         )
     if branch.stopped.startswith(("passed", "reached")):
         raise ValueError(
             f"the branch from {a_name} = {branch.values[0]:.6g} reaches "
-            f"{branch.values[-1]:.6g} without ending: no {kind} boundary before "
+            f"{branch.values[-1]:.6g} without ending: no {kind.name} boundary before "
             f"search = {search:g}"
         )
     # The branch ends where its gaits stop verifying: the bisection of its step
     # leaves the last point within ~ds_min of that edge, where Newton with `b`
     # fixed puts it on the margin's zero (`bifurcation_curve` checks the kind).
     return BranchPoint(
-        kind=kind,
+        kind=kind.name,
         value=np.asarray(branch.values[-1]),
         state=np.asarray(branch.states[-1]),
         multipliers=np.asarray(branch.multipliers[-1]),

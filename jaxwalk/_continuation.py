@@ -1,10 +1,11 @@
-"""Pseudo-arclength continuation of gait branches, with their bifurcations.
+"""Gait branches in one parameter, with their bifurcations.
 
-A branch is the curve `F(x, p) = P^k(x; p) - x = 0` in `(x, p)`. Each step predicts
-along the tangent (the null vector of `[∂F/∂x  ∂F/∂p]`, the implicit derivative
-`dx*/dp` up to scale), then corrects with Newton on `F = 0` plus the arclength
-condition `t · (y - y_pred) = 0`, so it passes through folds where `p` turns back.
-Three test functions mark bifurcations (`test_function`): `det(DP - I)` changes
+A branch is the curve `F(x, p) = P^k(x; p) - x = 0` in `y = (x, p / scale)`, a
+problem (`GaitBranch`) for the arclength engine (`_arclength`): it predicts along
+the tangent (the null vector of `[∂F/∂x  ∂F/∂p]`, the implicit derivative `dx*/dp`
+up to scale) and corrects with Newton on `F = 0` plus `t · (y - y_pred) = 0`, so
+it passes through folds where `p` turns back. The test functions of the
+bifurcation kinds (`_kinds.BIFURCATIONS`) mark bifurcations: `det(DP - I)` changes
 sign at a fold (a multiplier through +1), `det(DP + I)` at a period doubling
 (through -1), and a third at a Neimark–Sacker point (a complex pair through the
 unit circle; a real pair with product 1 changes its sign too, and is not kept).
@@ -12,32 +13,44 @@ Each is located by the secant method along the branch to the corrector's
 tolerance.
 """
 
+import itertools
+from typing import ClassVar
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optimistix as optx
 
+from ._arclength import (
+    ArclengthProblem,
+    correct,
+    evaluate,
+    follow,
+    null_tangent,
+    scale_of,
+)
 from ._axes import DERIVED, SetField, measure, program_apply
-from ._cache import cached
 from ._config import entry_point
 from ._find import find_gait
 from ._gait import (
     Gait,
     canonical_model,
-    finite_residual,
     stride_outputs,
     verify_gait,
 )
 from ._hybrid import Integrator
+from ._kinds import BIFURCATIONS, complex_pair, test_function
 from ._results import is_successful
 from ._stride import stride_power
 
 __all__ = [
     "Branch",
     "BranchPoint",
+    "GaitBranch",
+    "GaitRecord",
     "complex_pair",
     "continuation",
+    "gait_record",
     "null_tangent",
     "switch_branch",
     "test_function",
@@ -108,105 +121,69 @@ class Branch(eqx.Module):
         return "\n".join(lines)
 
 
-# ----------------------------------------------------------------- compiled kernels
-#: Parameter scale floor: the continuation coordinate is `p / max(|start|, this)`.
-SCALE_FLOOR = 1e-3
-#: A corrected point is accepted within this fraction of the step of its prediction
-#: (further away, the corrector jumped to another branch: the step is halved).
-NEAR = 0.5
-#: ... plus this absolute slack (scaled units), so that at `ds_min` a corrector
-#: that moves by its own tolerance is not mistaken for a jump.
-NEAR_FLOOR = 1e-8
-#: After a correction that took at most this many Newton steps, the next step grows
-#: by `GROW` (up to `ds_max`).
-EASY = 3
-GROW = 1.5
+# ------------------------------------------------------------------ the problem
+class GaitRecord(eqx.Module):
+    """What a point of a branch or a boundary keeps: `multipliers` `(3,)` complex;
+    `tests` `(3,)`, the test functions of `BIFURCATIONS` at the stride Jacobian;
+    `speed` (m/s, horizontal), `step_time` (s); `result`: the gait's verification."""
+
+    multipliers: jax.Array
+    tests: jax.Array
+    speed: jax.Array
+    step_time: jax.Array
+    result: jax.Array
 
 
-def test_function(kind, dp):
-    """The test function of a bifurcation `kind` at the stride Jacobian `dp`
-    `(n, n)`: `det(DP - I)` for a fold, `det(DP + I)` for a period doubling, and
-    for a Neimark–Sacker point `det² - tr·det + m₂ - 1` (`m₂` the sum of the
-    principal 2×2 minors; 3×3 only), zero when two multipliers have product 1 (a
-    complex pair on the unit circle, or a real pair `λ, 1/λ`: a neutral saddle)."""
-    eye = jnp.eye(dp.shape[0], dtype=dp.dtype)
-    if kind == "fold":
-        return jnp.linalg.det(dp - eye)
-    if kind == "period_doubling":
-        return jnp.linalg.det(dp + eye)
-    if kind == "neimark_sacker":
-        det, tr = jnp.linalg.det(dp), jnp.trace(dp)
-        minors = 0.5 * (tr**2 - jnp.trace(dp @ dp))
-        return det * det - tr * det + minors - 1.0
-    raise ValueError(f"no test function for {kind!r}")
-
-
-def _residual(model, apply, scale, period, integrator, y):
-    m = apply(model, y[3] * scale)
-    xk, records = stride_power(m, y[:3], period, integrator)
-    return xk - y[:3], (m, records)
-
-
-@cached("continuation-evaluate")
-@eqx.filter_jit
-def _evaluate(model, apply, scale, period, tol, integrator, y):
-    """Jacobian `(3, 4)`, multipliers, outputs and verification at branch point `y`."""
-    jac, (m, records) = jax.jacfwd(
-        lambda z: _residual(model, apply, scale, period, integrator, z), has_aux=True
-    )(y)
-    residual = jnp.max(
-        jnp.abs(_residual(model, apply, scale, period, integrator, y)[0])
-    )
-    result, _ = verify_gait(m, y[:3], records, residual, tol, period)
-    dp = jac[:, :3] + jnp.eye(3)
-    mult = jnp.linalg.eigvals(dp)
-    out = stride_outputs(m, records)
-    return dict(
-        jac=jac,
-        multipliers=mult,
-        fold=test_function("fold", dp),
-        pd=test_function("period_doubling", dp),
-        ns=test_function("neimark_sacker", dp),
+def gait_record(model, x, records, dp, residual, tol, period) -> GaitRecord:
+    """The `GaitRecord` of the period-`period` gait `x` of `model`: `records` its
+    stacked steps, `dp` its stride Jacobian, `residual` `max |P^k(x) - x|`."""
+    result, _ = verify_gait(model, x, records, residual, tol, period)
+    out = stride_outputs(model, records)
+    return GaitRecord(
+        multipliers=jnp.linalg.eigvals(dp),
+        tests=jnp.stack([k.test(dp) for k in BIFURCATIONS]),
         speed=out["speed"],
         step_time=out["step_time"],
         result=result,
     )
 
 
-@cached("continuation-correct")
-@eqx.filter_jit
-def _correct(model, apply, scale, period, tol, max_steps, integrator, y_pred, t):
-    """Newton on `[F(y); t · (y - y_pred)] = 0` from `y_pred`."""
+class GaitBranch(ArclengthProblem):
+    """The branch `F(y) = P^k(x; p) - x = 0` in `y = (x, p / scale)`: `apply(model,
+    p)` the walker at `p` (`program_apply`: a field goes in as its index, so a
+    walker class's branches in any field share one program)."""
 
-    def g(y, _):
-        f, _aux = _residual(model, apply, scale, period, integrator, y)
-        f = finite_residual(f)
-        return jnp.concatenate([f, jnp.dot(t, y - y_pred)[None]])
+    model: eqx.Module
+    apply: object
+    scale: jax.Array
+    period: int = eqx.field(static=True)
+    tol: float = eqx.field(static=True)
+    integrator: Integrator
+    newton_steps: ClassVar[int] = 20
 
-    sol = optx.root_find(
-        g,
-        optx.Newton(rtol=tol, atol=tol),
-        y_pred,
-        max_steps=max_steps,
-        throw=False,
+    def residual(self, y):
+        m = self.apply(self.model, y[3] * self.scale)
+        xk, records = stride_power(m, y[:3], self.period, self.integrator)
+        return xk - y[:3], (m, records)
+
+    def record(self, y, f, jacobian, aux):
+        m, records = aux
+        dp = jacobian[:, :3] + jnp.eye(3)
+        residual = jnp.max(jnp.abs(f))
+        return gait_record(m, y[:3], records, dp, residual, self.tol, self.period)
+
+
+def _problem(model, apply, scale, period, tol, integrator):
+    # The scale goes into the compiled program as an array, not a Python float (a
+    # static value): every start value would otherwise compile it again.
+    return GaitBranch(
+        model=model,
+        apply=program_apply(model, apply),
+        scale=np.asarray(scale, dtype=float),
+        period=int(period),
+        tol=tol,
+        integrator=integrator,
     )
-    ok = (sol.result == optx.RESULTS.successful) & jnp.all(jnp.isfinite(sol.value))
-    return sol.value, ok, sol.stats["num_steps"]
-
-
-def _corrected(model, args, tol, integrator, y_pred, t):
-    """`_correct` from NumPy inputs: `(y as NumPy, converged, Newton steps)`."""
-    y, ok, n = _correct(
-        model, *args, tol, 20, integrator, jnp.asarray(y_pred), jnp.asarray(t)
-    )
-    return np.asarray(y), ok, n
-
-
-def null_tangent(jac, previous):
-    """Unit null vector of an `(n, n + 1)` Jacobian, oriented along `previous`."""
-    _, _, vt = np.linalg.svd(np.asarray(jac))
-    t = vt[-1]
-    return -t if np.dot(t, previous) < 0 else t
 
 
 def _resolve(model, parameter):
@@ -268,102 +245,72 @@ def continuation(
     start, stop = float(start), float(stop)
     if start == stop:
         raise ValueError("start and stop must differ")
-    scale = max(abs(start), SCALE_FLOOR)
+    scale = scale_of(start)
     m0 = canonical_model(apply(model, start))
     gait = find_gait(
         m0, guess, period=period, tol=tol, integrator=integrator, strategy=strategy
     )
-    period = gait.period
-    # The scale goes into the compiled programs as an array, not a Python float
-    # (a static value): every start value would otherwise compile them again; a
-    # field parameter goes in as its index (`program_apply`), so a walker class's
-    # continuations in any field share the programs.
-    args = (program_apply(model, apply), np.asarray(scale), int(period))
-    y = np.concatenate([np.asarray(gait.state), [start / scale]])
+    problem = _problem(model, apply, scale, gait.period, tol, integrator)
+    first = evaluate(problem, np.append(np.asarray(gait.state), start / scale))
     direction = np.sign(stop - start)
-    ev = _evaluate(model, *args, tol, integrator, jnp.asarray(y))
-    t = null_tangent(ev["jac"], np.array([0, 0, 0, direction]))
+    t = null_tangent(first.jacobian, direction * np.eye(4)[3])
     if t[3] * direction < 0:
         t = -t
-    pts = [(y, ev)]
-    arc = [0.0]
+
+    def passed(point):
+        if (point.y[3] * scale - stop) * direction >= 0:
+            return f"passed stop = {stop:g}"
+        return None
+
+    path = follow(
+        problem,
+        first,
+        t,
+        ds=ds,
+        ds_min=ds_min,
+        ds_max=ds_max,
+        max_points=max_points - 1,
+        until=passed,
+    )
+    if path.reason is not None:
+        stopped = path.reason
+    elif path.stalled:
+        stopped = (
+            "no verified gait beyond the last point (the step size fell below "
+            f"ds_min = {ds_min:g}); the walker falls or the branch ends here"
+        )
+    else:
+        stopped = f"reached max_points = {max_points}"
+    points = [first, *path.points]
+    tangents = [t, *path.tangents]
     special = []
-    stopped = f"reached max_points = {max_points}"
-    while len(pts) < max_points:
-        y_new, ok, n_iter, ev_new = None, False, 0, None
-        while ds >= ds_min:
-            y_try, ok, n_iter = _corrected(model, args, tol, integrator, y + ds * t, t)
-            if bool(ok):
-                ev_new = _evaluate(model, *args, tol, integrator, jnp.asarray(y_try))
-                # Accept a verified gait that stayed near the prediction.
-                gap = np.linalg.norm(y_try - (y + ds * t))
-                close = gap < NEAR * ds + NEAR_FLOOR
-                if _ok(ev_new["result"]) and close:
-                    y_new = y_try
-                    break
-            ds /= 2
-        if y_new is None:
-            stopped = (
-                "no verified gait beyond the last point (the step size fell below "
-                f"ds_min = {ds_min:g}); the walker falls or the branch ends here"
-            )
-            break
-        t_new = null_tangent(ev_new["jac"], t)
-        for kind, key in _KINDS:
-            if np.sign(float(ev[key])) != np.sign(float(ev_new[key])):
-                point = _locate(
-                    model,
-                    args,
-                    tol,
-                    integrator,
-                    kind,
-                    key,
-                    y,
-                    t,
-                    ev,
-                    y_new,
-                    len(pts) - 1,
-                )
+    for i, (left, right) in enumerate(itertools.pairwise(points)):
+        for which, kind in enumerate(BIFURCATIONS):
+            f_left = float(left.record.tests[which])
+            if np.sign(f_left) != np.sign(float(right.record.tests[which])):
+                point = _locate(problem, which, left, tangents[i], right, i)
                 # A product-1 pair that is real is a neutral saddle, no bifurcation.
-                if kind != "neimark_sacker" or complex_pair(point.multipliers):
+                if kind.genuine(point.multipliers):
                     special.append(point)
-        arc.append(arc[-1] + float(np.linalg.norm(y_new - y)))
-        y, t, ev = y_new, t_new, ev_new
-        pts.append((y, ev))
-        if int(n_iter) <= EASY:
-            ds = min(ds * GROW, ds_max)
-        if (y[3] * scale - stop) * direction >= 0:
-            stopped = f"passed stop = {stop:g}"
-            break
-    ys = np.stack([p[0] for p in pts])
-    evs = [p[1] for p in pts]
-    mult = np.stack([np.asarray(e["multipliers"]) for e in evs])
+    ys = np.stack([p.y for p in points])
+    mult = np.stack([np.asarray(p.record.multipliers) for p in points])
+    steps = np.linalg.norm(np.diff(ys, axis=0), axis=1)
     return Branch(
         parameter=name,
-        period=int(period),
+        period=int(problem.period),
         values=ys[:, 3] * scale,
         states=ys[:, :3],
-        speed=np.array([float(e["speed"]) for e in evs]),
-        step_time=np.array([float(e["step_time"]) for e in evs]),
+        speed=np.array([float(p.record.speed) for p in points]),
+        step_time=np.array([float(p.record.step_time) for p in points]),
         multipliers=mult,
         stable=np.max(np.abs(mult), axis=1) < 1,
-        arclength=np.array(arc),
+        arclength=np.concatenate([[0.0], np.cumsum(steps)]),
         special=tuple(special),
         stopped=stopped,
         model=model,
         apply=apply,
         scale=scale,
     )
-
-
-#: The bifurcations a branch is searched for: `(BranchPoint.kind, _evaluate key)`.
-_KINDS = (("fold", "fold"), ("period_doubling", "pd"), ("neimark_sacker", "ns"))
-#: A multiplier with |Im| above this is one of a complex pair.
-_COMPLEX = 1e-7
-
-
-def complex_pair(multipliers):
-    return bool(np.max(np.abs(np.imag(multipliers))) > _COMPLEX)
 
 
 #: Locating a test function's zero along the arc: at most this many secant steps,
@@ -373,27 +320,27 @@ _LOCATE_ITERATIONS = 40
 _LOCATE_TOL = 1e-12
 
 
-def _locate(model, args, tol, integrator, kind, key, y, t, ev, y_end, index):
-    """Secant (regula falsi, Illinois) on the test function along the arc from `y`."""
-    s_lo, s_hi = 0.0, float(np.dot(y_end - y, t))
-    f_lo = float(ev[key])
-    ev_hi = _evaluate(model, *args, tol, integrator, jnp.asarray(y_end))
-    f_hi = float(ev_hi[key])
-    best_y, best_ev = y_end, ev_hi
+def _locate(problem, which, left, t, right, index):
+    """Secant (regula falsi, Illinois) on test function `which` (of `BIFURCATIONS`)
+    along the arc from the point `left` (tangent `t`) to `right`."""
+    y = left.y
+    s_lo, s_hi = 0.0, float(np.dot(right.y - y, t))
+    f_lo = float(left.record.tests[which])
+    f_hi = float(right.record.tests[which])
+    best = right
     side = 0
     for _ in range(_LOCATE_ITERATIONS):
         s = s_hi - f_hi * (s_hi - s_lo) / (f_hi - f_lo)
-        y_s, ok, _ = _corrected(model, args, tol, integrator, y + s * t, t)
-        if not bool(ok):
+        at = correct(problem, y + s * t, t)
+        if not at.converged:
             s = 0.5 * (s_lo + s_hi)
-            y_s, ok, _ = _corrected(model, args, tol, integrator, y + s * t, t)
-        if not bool(ok):
+            at = correct(problem, y + s * t, t)
+        if not at.converged:
             # Not on the branch: its test function says nothing. Keep the last
             # corrected point (the bracket's end at worst).
             break
-        ev_s = _evaluate(model, *args, tol, integrator, jnp.asarray(y_s))
-        f_s = float(ev_s[key])
-        best_y, best_ev = y_s, ev_s
+        f_s = float(at.record.tests[which])
+        best = at
         if abs(s_hi - s_lo) < _LOCATE_TOL or f_s == 0:
             break
         if np.sign(f_s) == np.sign(f_hi):
@@ -406,12 +353,11 @@ def _locate(model, args, tol, integrator, kind, key, y, t, ev, y_end, index):
             if side == -1:
                 f_hi /= 2
             side = -1
-    scale = float(args[1])
     return BranchPoint(
-        kind=kind,
-        value=np.asarray(best_y[3] * scale, dtype=float),
-        state=best_y[:3],
-        multipliers=np.asarray(best_ev["multipliers"]),
+        kind=BIFURCATIONS[which].name,
+        value=np.asarray(best.y[3] * float(problem.scale), dtype=float),
+        state=best.y[:3],
+        multipliers=np.asarray(best.record.multipliers),
         index=index,
     )
 
@@ -451,11 +397,14 @@ def switch_branch(
         raise ValueError(f"can only switch at a period doubling, got a {point.kind}")
     from ._walk import walk
 
-    m_pd = canonical_model(branch.model_at(point.value))
-    jac = jax.jacfwd(lambda x: stride_power(m_pd, x, branch.period, integrator)[0])(
-        jnp.asarray(point.state)
+    # The stride Jacobian at the doubling, from the branch's own problem (its program
+    # is the continuation's).
+    problem = _problem(
+        branch.model, branch.apply, branch.scale, branch.period, tol, integrator
     )
-    w, v = np.linalg.eig(np.asarray(jac))
+    y = np.append(np.asarray(point.state, dtype=float), point.value / branch.scale)
+    at = evaluate(problem, y)
+    w, v = np.linalg.eig(at.jacobian[:, :3] + np.eye(3))
     vec = np.real(v[:, np.argmin(np.abs(w + 1))])
     vec = vec / np.linalg.norm(vec)
     k2 = 2 * branch.period

@@ -21,6 +21,8 @@ LAYERS = {
     9: (
         "_sweep",
         "_axes",
+        "_kinds",
+        "_arclength",
         "_continuation",
         "_boundary",
         "_atlas",

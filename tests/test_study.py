@@ -1,6 +1,7 @@
 """Sweeps, walks, continuation and bifurcation diagrams (issue 4)."""
 
 import dataclasses
+import types
 
 import jax
 import numpy as np
@@ -363,26 +364,32 @@ def test_locating_a_bifurcation_keeps_only_corrected_points(monkeypatch):
     # The secant along the arc re-corrects each trial point onto the branch; a trial
     # whose correction fails (twice: at the secant point, then the bisection point)
     # is not a branch point, and must not be reported as the bifurcation. (Fakes for
-    # the compiled corrector and evaluator: a test function f = parameter - 0.3 on a
-    # straight branch.)
+    # the engine's corrector: a test function f = parameter - 0.3 on a straight
+    # branch.)
     from jaxwalk import _continuation as c
+    from jaxwalk._arclength import Point
 
-    def evaluate(model, *rest):
-        y = np.asarray(rest[-1])
-        return {"f": y[3] - 0.3, "multipliers": np.zeros(3)}
+    def fake(y, converged=True):
+        y = np.asarray(y, dtype=float)
+        record = c.GaitRecord(
+            multipliers=np.zeros(3),
+            tests=np.full(3, y[3] - 0.3),
+            speed=np.nan,
+            step_time=np.nan,
+            result=jw.RESULTS.successful,
+        )
+        return Point(y, converged, 1, np.zeros((3, 4)), record)
 
-    corrected = lambda model, args, tol, integ, y, t: (np.asarray(y), True, 1)  # noqa: E731
-    monkeypatch.setattr(c, "_evaluate", evaluate)
-    monkeypatch.setattr(c, "_corrected", corrected)
+    corrected = lambda problem, y, t: fake(y)  # noqa: E731
+    monkeypatch.setattr(c, "correct", corrected)
     y, y_end, t = np.zeros(4), np.array([0.0, 0.0, 0.0, 1.0]), np.eye(4)[3]
-    args = (None, 2.0)  # the parameter's scale is args[1]
+    problem = types.SimpleNamespace(scale=2.0)  # the parameter's scale
 
     def locate():
-        ev = evaluate(None, y)
-        return c._locate(None, args, 1e-10, None, "fold", "f", y, t, ev, y_end, 7)
+        return c._locate(problem, 0, fake(y), t, fake(y_end), 7)
 
     assert float(locate().value) == pytest.approx(0.6)  # 0.3 x scale 2
-    failed = lambda model, args, tol, integ, y, t: (np.full(4, np.nan), False, 20)  # noqa: E731
-    monkeypatch.setattr(c, "_corrected", failed)
+    failed = lambda problem, y, t: fake(np.full(4, np.nan), converged=False)  # noqa: E731
+    monkeypatch.setattr(c, "correct", failed)
     point = locate()
     assert float(point.value) == 2.0 and np.all(np.isfinite(point.state))
