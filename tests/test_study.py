@@ -151,6 +151,21 @@ def test_foot_radius_fraction_applies_after_leg_scaling(gbt):
     np.testing.assert_allclose(m.foot_radius, [0.36])
 
 
+def test_each_axis_measures_what_it_applies(gbt):
+    # `axes.measure` asks the axis (`Axis.read`, the inverse of `apply`): a walker
+    # changed to a value along an axis measures that value on the axis, to
+    # round-off, and an axis the walker has not got is refused.
+    from jaxwalk._axes import DERIVED
+
+    for name, make in {**DERIVED, "shank_length": jw.axes.shank_length}.items():
+        value = 1.05 * jw.axes.measure(gbt, name)
+        axis = make([value])
+        assert axis.measure(axis.apply(gbt, value)) == pytest.approx(value, rel=1e-12)
+    assert jw.axes.measure(gbt, "slope") == float(gbt.slope)
+    with pytest.raises(ValueError, match="thigh and a shank"):
+        jw.axes.measure(jw.CompassWalker(), "shank_ratio")
+
+
 def test_grid_of_fields_is_built_as_one_walker_by_walker(gbt):
     """The vectorised build of field axes (rules checked as arrays) gives the
     walkers and the rejection messages that building them one by one does."""
