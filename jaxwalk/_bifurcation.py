@@ -5,7 +5,7 @@ import equinox as eqx
 import numpy as np
 
 from ._config import entry_point
-from ._hybrid import Integrator
+from ._integrator import Integrator
 from ._sweep import Sweep, sweep
 from ._walk import RELEASE, Walk, release_state, walk
 

@@ -8,9 +8,6 @@ import jax
 import jax.numpy as jnp
 import optimistix as optx
 
-from ._integrator import WALKING as WALKING  # (re-exports until the merge)
-from ._integrator import Integrator as Integrator
-from ._integrator import check_integrator as check_integrator
 from ._mechanics import (
     accelerations,
     energy,
@@ -21,9 +18,6 @@ from ._mechanics import (
 from ._results import RESULTS
 
 __all__ = [
-    "WALKING",
-    "Integrator",
-    "check_integrator",
     "StepRecord",
     "ground_reaction",
     "section_to_state",

@@ -34,6 +34,8 @@ LAYERS = {
     9: (
         "_sweep",
         "_axes",
+        "_kinds",
+        "_arclength",
         "_continuation",
         "_boundary",
         "_atlas",
