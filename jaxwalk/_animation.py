@@ -2,10 +2,18 @@
 
 import shutil
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ._simulate import to_world
+from ._models import AbstractWalker
+from ._simulate import Simulation, to_world
+
+if TYPE_CHECKING:
+    # matplotlib is imported when a figure is drawn, not with jaxwalk.
+    import matplotlib.animation
+    import matplotlib.axes
+    import matplotlib.figure
 
 __all__ = ["Frames", "frames", "stick_figure", "snapshots", "animate"]
 
@@ -41,7 +49,14 @@ def _world_down(q, slope):
     return np.asarray(to_world(np.stack([np.sin(q), -np.cos(q)], axis=-1), slope))
 
 
-def frames(sim, model, *, fps=25.0, rate=1.0, count=None):
+def frames(
+    sim: Simulation,
+    model: AbstractWalker,
+    *,
+    fps: float = 25.0,
+    rate: float = 1.0,
+    count: int | None = None,
+) -> "Frames":
     """Resample a `jaxwalk.Simulation` of `model` at uniform times.
 
     `fps` frames per second of film, played at `rate` × real time; or exactly
@@ -99,7 +114,16 @@ def _foot_arc(center, down, radius, half_angle):
     return center[None, :] + radius * np.stack([np.cos(a), np.sin(a)], axis=-1)
 
 
-def stick_figure(pose, step, *, ax, foot_radius, alpha=1.0, foot_angle=0.4, lw=2.0):
+def stick_figure(
+    pose: dict[str, np.ndarray],
+    step: int,
+    *,
+    ax: "matplotlib.axes.Axes",
+    foot_radius: float,
+    alpha: float = 1.0,
+    foot_angle: float = 0.4,
+    lw: float = 2.0,
+) -> list:
     """Draw one pose (a `Frames.pose`) into `ax`: both legs with knees, the hip, and
     round feet as arcs of `foot_radius` (m) spanning ±`foot_angle` rad. Returns the
     list of matplotlib artists."""
@@ -133,7 +157,15 @@ def _ground(ax, frames, pad):
     return line
 
 
-def snapshots(sim, model, *, count=8, ax=None, path=None, dpi=100):
+def snapshots(
+    sim: Simulation,
+    model: AbstractWalker,
+    *,
+    count: int = 8,
+    ax: "matplotlib.axes.Axes | None" = None,
+    path: str | Path | None = None,
+    dpi: int = 100,
+) -> "matplotlib.figure.Figure":
     """The walk as a strip of `count` poses at uniform times along the slope (like
     the paper's Fig. 3), later poses darker. Writes a PNG to `path` if given.
 
@@ -167,16 +199,16 @@ def snapshots(sim, model, *, count=8, ax=None, path=None, dpi=100):
 
 
 def animate(
-    sim,
-    model,
-    path=None,
+    sim: Simulation,
+    model: AbstractWalker,
+    path: str | Path | None = None,
     *,
-    fps=25.0,
-    rate=1.0,
-    follow=True,
-    dpi=80,
-    figsize=(6, 4),
-):
+    fps: float = 25.0,
+    rate: float = 1.0,
+    follow: bool = True,
+    dpi: int = 80,
+    figsize: tuple[float, float] = (6, 4),
+) -> "matplotlib.animation.FuncAnimation":
     """A stick-figure film of a `jaxwalk.Simulation` of `model`.
 
     `fps` frames per second, played at `rate` × real time; `follow` keeps the hip

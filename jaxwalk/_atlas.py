@@ -15,6 +15,7 @@ exact curves, not the grid's staircase.
 
 import equinox as eqx
 import numpy as np
+from jaxtyping import ArrayLike
 
 from ._arguments import canonical_model
 from ._axes import as_axis, measure
@@ -23,6 +24,7 @@ from ._config import entry_point
 from ._continuation import BranchPoint
 from ._integrator import Integrator
 from ._kinds import KINDS, Bifurcation, Constraint, boundary_kind
+from ._models import AbstractWalker
 from ._results import code
 from ._sweep import Sweep, sweep
 
@@ -162,11 +164,11 @@ def _trace(model, kind, names, **options):
 
 @entry_point
 def atlas(
-    model,
-    a: tuple,
-    b: tuple,
+    model: AbstractWalker,
+    a: tuple[str, ArrayLike],
+    b: tuple[str, ArrayLike],
     *,
-    kinds=tuple(BOUNDARY_KINDS),
+    kinds: tuple[str, ...] = tuple(BOUNDARY_KINDS),
     max_points: int = 60,
     ds: float = 0.05,
     ds_max: float = 0.2,

@@ -17,7 +17,9 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jaxtyping import ArrayLike, Float
 
+from ._models import AbstractWalker
 from ._models._abstract import segment_changes
 from ._outputs import field_unit
 
@@ -141,7 +143,7 @@ def program_apply(model, apply):
     return FieldAt(np.int32(names.index(apply.name)))
 
 
-def field(name: str, values) -> Axis:
+def field(name: str, values: Float[ArrayLike, " n"]) -> Axis:
     """Sweep the model field `name` over `values` (its own units)."""
     return Axis(
         name=name,
@@ -238,7 +240,7 @@ def _foot_fraction_of(model):
     return model.foot_radius / model.length()
 
 
-def shank_length(values, *, keep: str = "thigh") -> Axis:
+def shank_length(values: Float[ArrayLike, " n"], *, keep: str = "thigh") -> Axis:
     """Shank length (knee to sole, i.e. shank + foot height), m.
 
     `keep="thigh"`: the thigh is unchanged and the leg grows with the shank;
@@ -254,7 +256,7 @@ def shank_length(values, *, keep: str = "thigh") -> Axis:
     return Axis(name=name, values=_values(values), apply=apply, unit="m", read=read)
 
 
-def shank_ratio(values) -> Axis:
+def shank_ratio(values: Float[ArrayLike, " n"]) -> Axis:
     """Shank length / leg length at fixed leg length (dimensionless)."""
     return Axis(
         name="shank_ratio",
@@ -265,7 +267,7 @@ def shank_ratio(values) -> Axis:
     )
 
 
-def leg_length(values, *, scale_foot: bool = False) -> Axis:
+def leg_length(values: Float[ArrayLike, " n"], *, scale_foot: bool = False) -> Axis:
     """Whole-leg scaling to a leg length (hip to sole), m.
 
     Every segment length scales by the same factor, CoM fractions are kept, inertias
@@ -282,7 +284,7 @@ def leg_length(values, *, scale_foot: bool = False) -> Axis:
     )
 
 
-def foot_radius_fraction(values) -> Axis:
+def foot_radius_fraction(values: Float[ArrayLike, " n"]) -> Axis:
     """Foot radius as a fraction of the leg length, `r = f × L` (applied last)."""
     return Axis(
         name="foot_radius_fraction",
@@ -303,7 +305,7 @@ DERIVED = {
 }
 
 
-def as_axis(model, name, values) -> Axis:
+def as_axis(model: AbstractWalker, name: str, values: Float[ArrayLike, " n"]) -> Axis:
     """An `Axis` from a keyword of `sweep`: a model field (which wins) or the name of
     a derived axis (`shank_length_fixed_leg`, `shank_ratio`, `leg_length`,
     `leg_length_scaled_foot`, `foot_radius_fraction`)."""
@@ -320,7 +322,7 @@ def as_axis(model, name, values) -> Axis:
     )
 
 
-def measure(model, name) -> float:
+def measure(model: AbstractWalker, name: str) -> float:
     """The value on `model` of a model field or a derived axis `name` (its units),
     e.g. `measure(gb_female(), "leg_length")`: the start of a continuation or a
     design in that axis (the axis's own `Axis.measure`)."""

@@ -23,6 +23,7 @@ from ._config import entry_point
 from ._find import find_gait
 from ._gait import Gait
 from ._integrator import WALKING, Integrator
+from ._models import AbstractWalker
 from ._walk import walk
 
 __all__ = [
@@ -128,11 +129,11 @@ def _walks(model, starts, steps, transient, integrator, batch_size):
 
 @entry_point
 def basin(
-    model,
+    model: AbstractWalker,
     *,
     gait: Gait | None = None,
-    coordinates: tuple = (0, 1),
-    span=0.5,
+    coordinates: tuple[int, int] = (0, 1),
+    span: float | tuple[float, float, float] = 0.5,
     n: int = 21,
     steps: int = STEPS,
     transient: int = TRANSIENT,
@@ -182,10 +183,10 @@ def basin(
 
 @entry_point
 def basin_fraction(
-    model,
+    model: AbstractWalker,
     *,
     gait: Gait | None = None,
-    span=0.5,
+    span: float | tuple[float, float, float] = 0.5,
     samples: int = 256,
     seed: int = 0,
     steps: int = STEPS,

@@ -3,9 +3,13 @@ period-1 branch with its stability."""
 
 import equinox as eqx
 import numpy as np
+from jaxtyping import ArrayLike, Float
 
 from ._config import entry_point
+from ._gait import Gait
 from ._integrator import Integrator
+from ._models import AbstractWalker
+from ._simulate import Simulation
 from ._sweep import Sweep, sweep
 from ._walk import RELEASE, Walk, release_state, walk
 
@@ -61,11 +65,11 @@ class Bifurcation(eqx.Module):
 
 @entry_point
 def bifurcation(
-    model,
+    model: AbstractWalker,
     parameter: str,
-    values,
+    values: Float[ArrayLike, " n"],
     *,
-    guess=None,
+    guess: Float[ArrayLike, " 3"] | Gait | Simulation | None = None,
     steps: int = 400,
     transient: int | None = None,
     perturbation: float = RELEASE,

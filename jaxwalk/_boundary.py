@@ -33,6 +33,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jaxtyping import ArrayLike, Float
 
 from ._arclength import (
     ArclengthProblem,
@@ -45,6 +46,7 @@ from ._arguments import canonical_model
 from ._axes import as_axis, measure, program_apply
 from ._config import entry_point
 from ._continuation import BranchPoint, continuation, gait_record
+from ._gait import Gait
 from ._integrator import Integrator
 from ._kinds import (
     BOUNDARY_KINDS,
@@ -53,7 +55,9 @@ from ._kinds import (
     boundary_kind,
     has_knee_lock,
 )
+from ._models import AbstractWalker
 from ._results import RESULTS, is_successful
+from ._simulate import Simulation
 from ._stride import stride_power
 
 __all__ = [
@@ -149,7 +153,7 @@ class Curve(eqx.Module):
 
 @entry_point
 def bifurcation_curve(
-    model,
+    model: AbstractWalker,
     kind: str,
     parameters: tuple[str, str],
     *,
@@ -157,8 +161,8 @@ def bifurcation_curve(
     search: float | None = None,
     value_b: float | None = None,
     max_shift: float | None = None,
-    bounds: tuple | None = None,
-    guess=None,
+    bounds: tuple[tuple[float, float], tuple[float, float]] | None = None,
+    guess: Float[ArrayLike, " 3"] | Gait | Simulation | None = None,
     period: int = 1,
     ds: float = 0.02,
     ds_min: float = 1e-5,

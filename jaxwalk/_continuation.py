@@ -20,6 +20,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jaxtyping import ArrayLike, Float
 
 from ._arclength import (
     ArclengthProblem,
@@ -36,7 +37,9 @@ from ._find import find_gait
 from ._gait import Gait, verify_gait
 from ._integrator import Integrator
 from ._kinds import BIFURCATIONS, complex_pair, test_function
+from ._models import AbstractWalker
 from ._results import is_successful
+from ._simulate import Simulation
 from ._stride import stride_outputs, stride_power
 
 __all__ = [
@@ -197,12 +200,12 @@ def _resolve(model, parameter):
 
 @entry_point
 def continuation(
-    model,
+    model: AbstractWalker,
     parameter: str,
     *,
     stop: float,
     start: float | None = None,
-    guess=None,
+    guess: Float[ArrayLike, " 3"] | Gait | Simulation | None = None,
     period: int = 1,
     ds: float = 0.02,
     ds_min: float = 1e-6,
@@ -369,7 +372,7 @@ def switch_branch(
     branch: Branch,
     point: BranchPoint,
     *,
-    offsets=(0.01, 0.03, 0.1),
+    offsets: tuple[float, ...] = (0.01, 0.03, 0.1),
     tol: float = 1e-10,
     integrator: Integrator = Integrator(),
 ) -> tuple[eqx.Module, Gait]:

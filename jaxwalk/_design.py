@@ -31,13 +31,16 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jaxtyping import ArrayLike, Float
 
 from ._arguments import canonical_model
 from ._axes import as_axis, measure
 from ._config import entry_point
 from ._gait import Gait, multiplier_derivatives
 from ._integrator import Integrator
+from ._models import AbstractWalker
 from ._sensitivity import sensitivity
+from ._simulate import Simulation
 from ._stride import flatten_fields
 
 __all__ = ["ACTIVE", "Design", "fastest_stable"]
@@ -376,12 +379,12 @@ def _kkt(grad, u, radius_normal) -> _KKT:
 
 @entry_point
 def fastest_stable(
-    model,
-    bounds: dict,
+    model: AbstractWalker,
+    bounds: dict[str, tuple[float, float]],
     *,
     max_radius: float | None = 0.9,
-    start: dict | None = None,
-    guess=None,
+    start: dict[str, float] | None = None,
+    guess: Float[ArrayLike, " 3"] | Gait | Simulation | None = None,
     tol: float = 1e-10,
     integrator: Integrator = Integrator(),
     max_iterations: int = 60,

@@ -2,18 +2,22 @@
 gets the whole table."""
 
 import numpy as np
+from jaxtyping import ArrayLike
 
 from ._arguments import canonical_model
-from ._axes import as_axis
+from ._axes import Axis, as_axis
 from ._config import entry_point
+from ._models import AbstractWalker
 from ._results import code
-from ._sweep import sweep
+from ._sweep import Sweep, sweep
 
 __all__ = ["sweep_across_processes"]
 
 
 @entry_point
-def sweep_across_processes(model, *axes, **kwargs):
+def sweep_across_processes(
+    model: AbstractWalker, *axes: Axis | tuple[str, ArrayLike], **kwargs
+) -> Sweep:
     """`sweep` split over the processes of a `jax.distributed` job, gathered.
 
     Call `jax.distributed.initialize(...)` first (one process per host, or several

@@ -27,11 +27,14 @@ import jax
 import jax.tree_util as jtu
 import numpy as np
 import optimistix as optx
+from jaxtyping import ArrayLike, Float
 
 from ._arguments import NO_GUESS, prepare, raise_if_failed
 from ._config import entry_point
 from ._gait import Gait, solve_gait
 from ._integrator import Integrator
+from ._models import AbstractWalker
+from ._simulate import Simulation
 from ._strategies import STRATEGIES, Found, Strategy, as_strategy
 from ._walk import walk
 
@@ -191,8 +194,8 @@ def solve_with_strategy(model, x0, opts, strategy: "str | Strategy", solve):
 
 @entry_point
 def find_gait(
-    model,
-    guess=None,
+    model: AbstractWalker,
+    guess: Float[ArrayLike, " 3"] | Gait | Simulation | None = None,
     *,
     period: int = 1,
     tol: float = 1e-10,

@@ -7,7 +7,7 @@ import tomllib
 from pathlib import Path
 
 from ._misc import write_text
-from ._models import MODELS
+from ._models import MODELS, AbstractWalker
 from ._presets import gb_female
 
 __all__ = [
@@ -24,7 +24,7 @@ __all__ = [
 PRESETS = ("gb-female", "none")
 
 
-def model_to_dict(model) -> dict:
+def model_to_dict(model: AbstractWalker) -> dict:
     """`{"model": kind, field: value, ...}` (floats, SI units), loadable by
     `load_model`."""
     kind = type(model).kind
@@ -34,7 +34,7 @@ def model_to_dict(model) -> dict:
     return out
 
 
-def load_model(path):
+def load_model(path: str | Path) -> AbstractWalker:
     """Build a walker from a JSON or TOML parameter file.
 
     The file holds `model` (`"kneed"` default, `"compass"`, `"simplest"`), for the
@@ -136,7 +136,7 @@ def base_model(kind="kneed", preset=None):
     return MODELS[kind].anchor()[0]
 
 
-def write_json(path, data, *, force: bool = False):
+def write_json(path: str | Path, data: dict, *, force: bool = False) -> None:
     """Write `data` as JSON to `path` atomically (a temporary file then a rename).
 
     **Raises:** `FileExistsError` if `path` exists and `force` is false; the old

@@ -14,10 +14,17 @@ which the tests check against the derived one.
 """
 
 import numbers
+from typing import TYPE_CHECKING
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+from jaxtyping import Array, ArrayLike, Float
+
+if TYPE_CHECKING:
+    # For the annotations only: the mechanics take any model that has the
+    # walker's methods and import no part of jaxwalk at run time.
+    from ._models import AbstractWalker
 
 __all__ = [
     "accelerations",
@@ -84,7 +91,12 @@ def energy_weights(model, phase):
 
 
 @eqx.filter_jit
-def energy(model, phase, q, qd):
+def energy(
+    model: "AbstractWalker",
+    phase: int,
+    q: Float[ArrayLike, " n"],
+    qd: Float[ArrayLike, " n"],
+) -> Float[Array, ""]:
     """Total mechanical energy `T + V`, J. Conserved in every continuous phase."""
     _check(model, phase, q, qd)
     w = energy_weights(model, phase)
@@ -134,7 +146,9 @@ def _manipulator_rows(model, phase, q, qd, weights):
     return mass, force
 
 
-def mass_matrix(model, phase, q):
+def mass_matrix(
+    model: "AbstractWalker", phase: int, q: Float[ArrayLike, " n"]
+) -> Float[Array, "n n"]:
     """Mass matrix `M(q) = ∂²T/∂q̇²`, shape `(n, n)`."""
     _check(model, phase, q)
     mass, _ = _equations(model, phase, q, jnp.zeros_like(q))
@@ -217,7 +231,12 @@ def _rows(rows, model, phase, q, qd):
     return masses[idx, idx], forces[idx, idx]
 
 
-def accelerations(model, phase, q, qd):
+def accelerations(
+    model: "AbstractWalker",
+    phase: int,
+    q: Float[ArrayLike, " n"],
+    qd: Float[ArrayLike, " n"],
+) -> Float[Array, " n"]:
     """Generalised accelerations `q̈ = M⁻¹ f`, rad/s²."""
     _check(model, phase, q, qd)
     mass, force = _equations(model, phase, q, qd)
@@ -225,7 +244,12 @@ def accelerations(model, phase, q, qd):
 
 
 @eqx.filter_jit
-def impact(model, pre_phase, q, qd):
+def impact(
+    model: "AbstractWalker",
+    pre_phase: int,
+    q: Float[ArrayLike, " n"],
+    qd: Float[ArrayLike, " n"],
+) -> tuple[Float[Array, " m"], Float[Array, " m"]]:
     """Plastic impact ending `pre_phase`: returns post-impact `(q⁺, q̇⁺)`.
 
     The impulses act only where the post-impact model has constraints (the new

@@ -4,6 +4,7 @@ import diffrax
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jaxtyping import Array, Bool
 
 __all__ = ["RESULTS", "code", "first_failure", "from_code", "is_successful"]
 
@@ -73,7 +74,7 @@ class RESULTS(diffrax.RESULTS):  # pyright: ignore[reportGeneralTypeIssues]
     )
 
 
-def is_successful(result) -> jax.Array:
+def is_successful(result: RESULTS) -> Bool[Array, "*batch"]:
     """Boolean array: `result` is `RESULTS.successful` (elementwise when batched).
 
     The public test for a result code, like `diffrax.is_successful`; works on

@@ -7,7 +7,7 @@ import jax
 import jax.tree_util as jtu
 import numpy as np
 import optimistix as optx
-from jaxtyping import Array, Float
+from jaxtyping import Array, ArrayLike, Float
 
 from ._arguments import prepare, raise_if_failed
 from ._cache import cached
@@ -16,7 +16,9 @@ from ._find import solve_with_strategy
 from ._gait import Gait, gait_at
 from ._integrator import Integrator
 from ._misc import nan_where
+from ._models import AbstractWalker
 from ._outputs import GAIT, SENSITIVE, derivative_unit
+from ._simulate import Simulation
 from ._strategies import Strategy
 from ._stride import FIRST_ORDER
 
@@ -141,10 +143,10 @@ def gait_derivatives(
 
 @entry_point
 def sensitivity(
-    model,
+    model: AbstractWalker,
     output: str = "speed",
     *,
-    guess=None,
+    guess: Float[ArrayLike, " 3"] | Gait | Simulation | None = None,
     period: int = 1,
     tol: float = 1e-10,
     max_steps: int = 40,

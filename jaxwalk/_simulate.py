@@ -4,7 +4,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Bool, Float
+from jaxtyping import Array, ArrayLike, Bool, Float
 
 from ._arguments import as_guess, canonical_model
 from ._cache import cached
@@ -12,6 +12,7 @@ from ._config import entry_point
 from ._hybrid import StepRecord, step
 from ._integrator import Integrator, check_integrator
 from ._misc import nan_where, next_power_of_two, on_host
+from ._models import AbstractWalker
 from ._results import RESULTS, first_failure
 from ._stride import horizontal_speed
 
@@ -237,8 +238,9 @@ def _trim(sim, steps, samples):
 
 @entry_point
 def simulate(
-    model,
-    state=None,
+    model: AbstractWalker,
+    # A Gait is accepted by its `state` (duck typing): the gait layer sits above.
+    state: "Float[ArrayLike, ' 3'] | Gait | Simulation | None" = None,  # noqa: F821
     *,
     steps: int = 10,
     samples: int = 40,

@@ -8,7 +8,7 @@ import jax
 import jax.numpy as jnp
 import jax.tree_util as jtu
 import numpy as np
-from jaxtyping import Array, Bool, Float, Int
+from jaxtyping import Array, ArrayLike, Bool, Float, Int
 
 from ._arguments import as_guess, canonical_model
 from ._batch import progress_bar, run_chunked, stack_models
@@ -38,7 +38,11 @@ __all__ = [
 RELEASE = 1e-4
 
 
-def release_state(state, perturbation: float = RELEASE):
+def release_state(
+    # A Gait is accepted by its `state` (duck typing): the gait layer sits above.
+    state: "Float[ArrayLike, '*batch 3'] | Gait",  # noqa: F821
+    perturbation: float = RELEASE,
+) -> Float[np.ndarray, "*batch 3"]:
     """A section state (or stacked states, `(..., 3)`) displaced from `state` by the
     relative `perturbation` in every component: where to release a walker to watch
     a gait attract or repel. Accepts a `Gait`. Returns a NumPy array."""
@@ -373,8 +377,9 @@ def _batched_models(model):
 
 @entry_point
 def walk(
-    model,
-    state=None,
+    model: AbstractWalker,
+    # A Gait is accepted by its `state` (duck typing): the gait layer sits above.
+    state: "Float[ArrayLike, '*batch 3'] | Gait | None" = None,  # noqa: F821
     *,
     steps: int = 500,
     transient: int | None = None,

@@ -4,13 +4,27 @@ The chart functions draw into `ax` (a new figure when `None`) and return the Axe
 `snapshots` returns a Figure and `animate` a matplotlib animation (GIF or MP4).
 """
 
+from typing import TYPE_CHECKING
+
 import numpy as np
+from jaxtyping import ArrayLike, Bool, Complex, Float
 
 from ._animation import Frames as Frames
 from ._animation import animate as animate
 from ._animation import frames as frames
 from ._animation import snapshots as snapshots
 from ._animation import stick_figure as stick_figure
+from ._atlas import Atlas
+from ._basin import Basin
+from ._bifurcation import Bifurcation
+from ._boundary import Curve
+from ._gait import Gait
+from ._sensitivity import Sensitivity
+from ._simulate import Simulation
+
+if TYPE_CHECKING:
+    # matplotlib is imported when a figure is drawn, not with jaxwalk.
+    import matplotlib.axes
 
 __all__ = [
     "Frames",
@@ -39,17 +53,17 @@ def _axes(ax, **kw):
 
 
 def speed_curve(
-    x,
-    speed,
-    stable,
-    slope=None,
+    x: Float[ArrayLike, " n"],
+    speed: Float[ArrayLike, " n"],
+    stable: Bool[ArrayLike, " n"],
+    slope: Float[ArrayLike, " n"] | None = None,
     *,
-    ax=None,
-    label=None,
-    color=None,
-    long_run=None,
-    tangent_length=None,
-):
+    ax: "matplotlib.axes.Axes | None" = None,
+    label: str | None = None,
+    color: str | None = None,
+    long_run: Float[ArrayLike, " n"] | None = None,
+    tangent_length: float | None = None,
+) -> "matplotlib.axes.Axes":
     """Speed against a parameter: filled markers for stable gaits, open for unstable,
     the exact gradient `slope = dv/dx` as short tangent segments, and optionally the
     long-run (attractor) speed as a dashed line with crosses.
@@ -86,7 +100,13 @@ def speed_curve(
     return ax
 
 
-def bifurcation(diagram, *, what="step_time", ax=None, branch=True):
+def bifurcation(
+    diagram: Bifurcation,
+    *,
+    what: str = "step_time",
+    ax: "matplotlib.axes.Axes | None" = None,
+    branch: bool = True,
+) -> "matplotlib.axes.Axes":
     """A `jaxwalk.Bifurcation`: the kept steps of each attractor (dots) and, on a
     twin axis when `what="step_time"`, the period-1 gait's step time (solid where
     stable, dotted where not). Returns the Axes."""
@@ -126,7 +146,12 @@ def bifurcation(diagram, *, what="step_time", ax=None, branch=True):
     return ax
 
 
-def multipliers(values, *, ax=None, label=None):
+def multipliers(
+    values: Complex[ArrayLike, " n"] | Gait,
+    *,
+    ax: "matplotlib.axes.Axes | None" = None,
+    label: str | None = None,
+) -> "matplotlib.axes.Axes":
     """Floquet multipliers (complex array, or a `Gait`) in the complex plane with the
     unit circle. Returns the Axes."""
     ax = _axes(ax)
@@ -142,7 +167,13 @@ def multipliers(values, *, ax=None, label=None):
     return ax
 
 
-def sensitivity(sens, *, ax=None, elasticity=True, top=None):
+def sensitivity(
+    sens: Sensitivity,
+    *,
+    ax: "matplotlib.axes.Axes | None" = None,
+    elasticity: bool = True,
+    top: int | None = None,
+) -> "matplotlib.axes.Axes":
     """Bar chart of a `jaxwalk.Sensitivity`: elasticities (or raw derivatives),
     largest first. Returns the Axes."""
     ax = _axes(ax)
@@ -158,7 +189,9 @@ def sensitivity(sens, *, ax=None, elasticity=True, top=None):
     return ax
 
 
-def joint_angles(sim, *, ax=None):
+def joint_angles(
+    sim: Simulation, *, ax: "matplotlib.axes.Axes | None" = None
+) -> "matplotlib.axes.Axes":
     """Stance, swing-thigh and swing-shank angles (rad) against time (s) of a
     `jaxwalk.Simulation`. Returns the Axes."""
     ax = _axes(ax)
@@ -172,7 +205,9 @@ def joint_angles(sim, *, ax=None):
     return ax
 
 
-def phase_portrait(sim, *, ax=None, coordinate=0):
+def phase_portrait(
+    sim: Simulation, *, ax: "matplotlib.axes.Axes | None" = None, coordinate: int = 0
+) -> "matplotlib.axes.Axes":
     """Angle against rate of one coordinate (0 stance, 1 swing thigh, 2 swing shank)
     of a `jaxwalk.Simulation`: a closed curve on a limit cycle. Returns the Axes."""
     ax = _axes(ax)
@@ -194,7 +229,9 @@ _BOUNDARY_STYLE = {
 }
 
 
-def boundary(curve, *, ax=None, label=None):
+def boundary(
+    curve: Curve, *, ax: "matplotlib.axes.Axes | None" = None, label: str | None = None
+) -> "matplotlib.axes.Axes":
     """A `jaxwalk.Curve` in its parameter plane (first parameter on x), styled by
     kind: bifurcations solid, constraint boundaries dashed. Returns the Axes."""
     ax = _axes(ax)
@@ -214,7 +251,13 @@ def boundary(curve, *, ax=None, label=None):
     return ax
 
 
-def atlas(result, *, ax=None, speed_levels=8, mark=True):
+def atlas(
+    result: Atlas,
+    *,
+    ax: "matplotlib.axes.Axes | None" = None,
+    speed_levels: int = 8,
+    mark: bool = True,
+) -> "matplotlib.axes.Axes":
     """A `jaxwalk.Atlas`: the stable period-1 region shaded, the region with a gait
     lightly, speed contours (m/s, labelled), every traced boundary by kind, and the
     walker's own point. Returns the Axes."""
@@ -246,7 +289,9 @@ def atlas(result, *, ax=None, speed_levels=8, mark=True):
     return ax
 
 
-def basin(result, *, ax=None):
+def basin(
+    result: Basin, *, ax: "matplotlib.axes.Axes | None" = None
+) -> "matplotlib.axes.Axes":
     """A `jaxwalk.Basin` slice: each start coloured by where its walk went (settles
     on the gait, falls, goes elsewhere), the gait starred. Returns the Axes."""
     from matplotlib.colors import ListedColormap

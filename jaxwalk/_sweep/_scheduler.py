@@ -11,17 +11,19 @@ import jax
 import jax.numpy as jnp
 import jax.tree_util as jtu
 import numpy as np
+from jaxtyping import ArrayLike, Float
 
 from .._arguments import SolveOptions, as_guess, canonical_model
 from .._axes import Axis, SetField, as_axis
 from .._batch import progress_bar, stack_models, take
 from .._config import entry_point
 from .._find import WALK_STEPS, credit_walk, walk_starts
-from .._gait import solve_gait
+from .._gait import Gait, solve_gait
 from .._integrator import Integrator
-from .._models import rule_errors
+from .._models import AbstractWalker, rule_errors
 from .._results import RESULTS, code, from_code, is_successful
 from .._sensitivity import OUTPUTS
+from .._simulate import Simulation
 from .._strategies import Found, as_strategy
 from .._stride import FIRST_ORDER
 from ._gradients import grid_gradients
@@ -129,11 +131,11 @@ class _Store:
 
 @entry_point
 def sweep(
-    model,
+    model: AbstractWalker,
     *axes: Axis,
-    guess=None,
+    guess: Float[ArrayLike, " 3"] | Gait | Simulation | None = None,
     period: int = 1,
-    gradients=False,
+    gradients: bool | tuple[str, ...] = False,
     tol: float = 1e-10,
     max_steps: int = 40,
     batch_size: int = 16,
@@ -141,7 +143,7 @@ def sweep(
     devices: int | None = None,
     progress: bool | None = False,
     strategy: str = "nearby",
-    **fields,
+    **fields: ArrayLike,
 ) -> Sweep:
     """Gaits (and optionally exact gradients) on a grid of parameter values.
 
