@@ -1,27 +1,34 @@
 site_name: jaxwalk
 site_description: Differentiable passive dynamic walkers in JAX
-repo_url: https://github.com/jaxwalk/jaxwalk
 docs_dir: docs
 strict: true
-# The notebooks' scripts and their tools are sources, not pages.
+# The notebooks' scripts and their tools, and the scripts that draw the figures,
+# are sources, not pages.
 exclude_docs: |
   notebooks/*.py
   notebooks/jupytext.toml
+  scripts/
+  images/*.py
+  overrides/
 
 theme:
   name: material
+  # The notebook pages' download link.
+  custom_dir: docs/overrides
   features:
     - navigation.sections
     - content.code.copy
 
 nav:
-  - Getting started: index.md
+  - Home: index.md
+  - Getting started: getting-started.md
   - The model and its equations: model.md
   - Methods: methods.md
   - Reliability of gait finding: reliability.md
   - Benchmarks: benchmarks.md
   - The paper's study: reproduce/report.md
   - Architecture: architecture.md
+  - FAQ: faq.md
   - Notebooks:
       - Quick start: notebooks/01_quickstart.ipynb
       - Speed gradients: notebooks/02_speed_gradients.ipynb
@@ -41,6 +48,8 @@ plugins:
   - mkdocs-jupyter:
       include: ["*.ipynb"]
       execute: false
+      # A download link for the .ipynb on every notebook page.
+      include_source: true
   - mkdocstrings:
       handlers:
         python:
@@ -51,6 +60,17 @@ plugins:
             show_root_full_path: false
             members_order: source
             heading_level: 2
+            # Typed signatures as diffrax's: annotations shown, each type a link
+            # to its page, the signature in its own block under the heading.
+            show_signature_annotations: true
+            signature_crossrefs: true
+            separate_signature: true
+
+# MathJax typesets the arithmatex markup (`$$ ... $$`, `\( ... \)`); it loads from
+# a CDN, so the math renders where the reader is online.
+extra_javascript:
+  - javascripts/mathjax.js
+  - https://cdn.jsdelivr.net/npm/mathjax@3/es5/tex-mml-chtml.js
 
 markdown_extensions:
   - admonition

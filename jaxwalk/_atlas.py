@@ -189,7 +189,7 @@ def atlas(
     `bifurcation_curve` (the curves stay inside the grid's box); `tol`,
     `integrator`, `batch_size`, `progress`: as in `sweep`.
 
-    **Returns:** an `Atlas`. A boundary whose start does not converge is left out
+    **Returns:** an [`Atlas`][jaxwalk.Atlas]. A boundary whose start does not converge is left out
     (the grid still shows the region); a boundary crossed between two grid lines
     and nowhere else on the grid is not seen.
     """

@@ -149,7 +149,7 @@ def basin(
     coordinate at the gait's value; `steps`, `transient`, `integrator`,
     `batch_size`: the walks' (`walk`); `tol`: `find_gait`'s, for the default gait.
 
-    **Returns:** a `Basin` (module notes for the outcomes).
+    **Returns:** a [`Basin`][jaxwalk.Basin] (module notes for the outcomes).
     """
     model = canonical_model(model)
     try:

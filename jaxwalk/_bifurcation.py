@@ -87,7 +87,7 @@ def bifurcation(
     The walk's kept steps (after `transient`, default `steps // 2`) are the attractor.
     `progress`: progress bars (`None`: only on a terminal).
 
-    **Returns:** a `Bifurcation` (`kinds()`, `visited()`; `jaxwalk.plot` draws it).
+    **Returns:** a [`Bifurcation`][jaxwalk.Bifurcation] (`kinds()`, `visited()`; `jaxwalk.plot` draws it).
     """
     branch = sweep(
         model,

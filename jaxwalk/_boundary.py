@@ -194,7 +194,7 @@ def bifurcation_curve(
       `ds`, `ds_min`, `ds_max`, `max_points` (per direction): arclength steps in the
       scaled unknowns `(x, a / s_a, b / s_b)`, `s = max(|start value|, 1e-3)`.
 
-    **Returns:** a `Curve`, its points ordered along the curve.
+    **Returns:** a [`Curve`][jaxwalk.Curve], its points ordered along the curve.
 
     **Raises:** `ValueError` for an unknown kind or parameter, a start of another
     kind, or no boundary of this kind before `search`.

@@ -224,7 +224,8 @@ def continuation(
       model's own, `axes.measure`).
     - `stop`: continue until the parameter passes this value (the branch may first
       turn back at a fold; continuation goes on along it).
-    - `guess`, `period`, `tol`, `integrator`, `strategy`: as in `find_gait`, which
+    - `guess`, `period`, `tol`, `integrator`, `strategy`: as in
+      [`find_gait`][jaxwalk.find_gait], which
       finds the first point (the branch follows the gait it returns: with the walk
       fallback, a period-k gait when no period-1 gait is found).
     - `ds`, `ds_min`, `ds_max`: arclength steps in the scaled coordinates
@@ -232,7 +233,7 @@ def continuation(
       grown after an easy one.
     - `max_points`: most branch points.
 
-    **Returns:** a `Branch` with its folds and period doublings located (to the
+    **Returns:** a [`Branch`][jaxwalk.Branch] with its folds and period doublings located (to the
     corrector's tolerance). Continuation ends at `stop`, after `max_points`, or where
     no verified gait can be corrected with `ds >= ds_min` (the walker falls there:
     `stopped` says so).
@@ -386,7 +387,7 @@ def switch_branch(
     period-2 gait attracts).
 
     **Returns:** `(model, gait)`: the walker (on the branch's axis, near the
-    doubling) and its first verified period-`2k` gait, ready for
+    doubling) and its first verified period-`2k` [`Gait`][jaxwalk.Gait], ready for
     `continuation(model, ..., guess=gait, period=2k)`.
 
     **Raises:** `ValueError` if `point` is not a period doubling; `RuntimeError` if

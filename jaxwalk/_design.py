@@ -408,7 +408,7 @@ def fastest_stable(
     - `tol`, `integrator`: as in `find_gait`; `max_iterations`, `ftol`: SLSQP's
       (`ftol` on `v / v₀`).
 
-    **Returns:** a `Design`: the design, its gait, speed and radius with exact
+    **Returns:** a [`Design`][jaxwalk.Design]: the design, its gait, speed and radius with exact
     gradients, the active constraints and the KKT check (module notes).
 
     **Raises:** `ValueError` for bad bounds, or no verified period-1 gait at the

@@ -209,16 +209,17 @@ def find_gait(
 
     **Arguments:**
 
-    - `model`: a walker (`SimplestWalker`, `CompassWalker`, `KneedWalker`).
-    - `guess`: section state `(q1, q̇1, q̇2)`, a `Gait`, or a `Simulation` (its final
-      state); `None` uses `model.default_guess()`.
+    - `model`: a walker ([`SimplestWalker`][jaxwalk.SimplestWalker],
+      [`CompassWalker`][jaxwalk.CompassWalker], [`KneedWalker`][jaxwalk.KneedWalker]).
+    - `guess`: section state `(q1, q̇1, q̇2)`, a [`Gait`][jaxwalk.Gait], or a
+      [`Simulation`][jaxwalk.Simulation] (its final state); `None` uses `model.default_guess()`.
     - `period`: `k`; period-2, 4, ... gaits are found as fixed points of `P^k`.
     - `tol`: Newton's absolute and relative tolerance on the section state.
     - `max_steps`: Newton iterations.
-    - `integrator`: `jaxwalk.Integrator` options of the continuous phases (its
+    - `integrator`: [`Integrator`][jaxwalk.Integrator] options of the continuous phases (its
       `solver` and `stepsize_controller` are diffrax objects).
     - `root_finder`: an optimistix root finder for `P^k(x) - x = 0`; `None` is
-      `jaxwalk.DampedNewton(rtol=tol, atol=tol)` (Newton in a trust region that
+      [`DampedNewton(rtol=tol, atol=tol)`][jaxwalk.DampedNewton] (Newton in a trust region that
       also rejects failed strides). With another root finder `tol` still sets the
       verification threshold.
     - `strategy`: `"auto"`: Newton from the guess; if it converges to a root
@@ -235,16 +236,16 @@ def find_gait(
       default); `"newton"` (plain Newton from the guess), `"homotopy"`, or
       `"walk"` (the walk fallback only: the gait the released walker walks).
       The gait's `strategy` field says which attempt found it
-      (a `jaxwalk.Found`; `jaxwalk.STRATEGY_NAMES` in words), `strides` how many stride maps the solve
+      (a [`Found`][jaxwalk.Found]; [`STRATEGY_NAMES`][jaxwalk.STRATEGY_NAMES] in words), `strides` how many stride maps the solve
       evaluated. The walk fallback runs in concrete
       calls; under `jit`/`vmap` the compiled attempts run (`sweep` applies the
       fallback batched).
     - `throw`: raise if no verified gait is found (under your own `jit`/`vmap`:
       equinox's runtime error, raised if any member failed, as diffrax's `throw`);
-      with `throw=False` (for `vmap`) the failure is in `Gait.result` and the
+      with `throw=False` (for `vmap`) the failure is in `Gait.result` (a [`RESULTS`][jaxwalk.RESULTS] code) and the
       gait's float fields are NaN.
 
-    **Returns:** a `Gait`. Float64 is used inside whatever the global JAX setting.
+    **Returns:** a [`Gait`][jaxwalk.Gait]. Float64 is used inside whatever the global JAX setting.
 
     **Raises:** `ValueError` for a bad `period`, `guess` or `strategy`;
     `RuntimeError` with the failure's message if `throw=True` and no verified gait

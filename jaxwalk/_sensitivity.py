@@ -163,11 +163,11 @@ def sensitivity(
     finite differences and no unrolled Newton. Works under `jax.jit` and `jax.vmap`
     (with `throw=False`); `jax.grad` of a `find_gait` output gives the same numbers.
 
-    **Arguments:** `model`; `output`, one of `jaxwalk.OUTPUTS` (`"speed"`,
+    **Arguments:** `model`; `output`, one of [`OUTPUTS`][jaxwalk.OUTPUTS] (`"speed"`,
     `"slope_speed"`, `"step_time"`, `"step_length"`, `"froude"`,
-    `"spectral_radius"`); the remaining options as in `find_gait`.
+    `"spectral_radius"`); the remaining options as in [`find_gait`][jaxwalk.find_gait].
 
-    **Returns:** a `Sensitivity`. Where no verified gait exists its float fields are
+    **Returns:** a [`Sensitivity`][jaxwalk.Sensitivity]. Where no verified gait exists its float fields are
     NaN and `gait.result` says why.
 
     **Raises:** `ValueError` for an unknown output; `RuntimeError` if `throw=True` and

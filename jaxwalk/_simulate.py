@@ -252,11 +252,11 @@ def simulate(
 
     - `model`: a walker.
     - `state`: section state `(q1, q̇1, q̇2)` just after a heel strike (rad, rad/s),
-      a `Gait`, or `None` for `model.default_guess()`.
+      a [`Gait`][jaxwalk.Gait], or `None` for `model.default_guess()`.
     - `steps`: number of steps; `samples`: points per phase in the trajectory.
-    - `integrator`: `jaxwalk.Integrator` options.
+    - `integrator`: [`Integrator`][jaxwalk.Integrator] options.
 
-    **Returns:** a `Simulation` (trajectory, world-frame joints, per-step table). It
+    **Returns:** a [`Simulation`][jaxwalk.Simulation] (trajectory, world-frame joints, per-step table). It
     never raises for a fall: the fall is in `result` and `alive`.
     """
     if not isinstance(steps, int | np.integer) or steps < 1:

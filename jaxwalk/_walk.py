@@ -405,7 +405,7 @@ def walk(
       (default `steps // 2`).
     - `max_period`: longest period looked for; `tol`: relative tolerance on section
       states for "repeats" (1e-7 ≫ the ~1e-8 integration error, ≪ any real motion).
-    - `integrator`: default `jaxwalk.WALKING` (Tsit5 at 1e-9: twice as fast as
+    - `integrator`: default [`WALKING`][jaxwalk.WALKING] (Tsit5 at 1e-9: twice as fast as
       `Integrator()`, its attractors within ~1e-8 of `find_gait`'s); pass
       `Integrator()` to walk on exactly the stride map `find_gait` solves.
     - `lyapunov`: also carry a tangent vector along the walk (forward mode through
@@ -415,7 +415,7 @@ def walk(
     - `batch_size`: walks per compiled batch; `progress`: a progress bar, by step
       for one walker, by walker for a batch (`None`: only on a terminal).
 
-    **Returns:** a `Walk` (batched if the inputs were).
+    **Returns:** a [`Walk`][jaxwalk.Walk] (batched if the inputs were).
     """
     check_integrator(integrator)
     for name, v, lo in (("steps", steps, 2), ("max_period", max_period, 1)):

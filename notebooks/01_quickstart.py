@@ -65,9 +65,13 @@ plt.show()
 # share or put in a slide, and the notebook shows it.
 
 # %%
-from IPython.display import Image
+import base64
+
+from IPython.display import HTML
 
 anim = jw.plot.animate(walk, walker, "quickstart_walk.gif", fps=15)
 plt.close("all")  # the film is shown below, not its first frame
 print("film frames:", len(jw.plot.frames(walk, walker, fps=15)))
-Image(filename="quickstart_walk.gif")
+# Shown as an HTML <img>: the docs site's notebook converter renders no image/gif.
+gif = base64.b64encode(open("quickstart_walk.gif", "rb").read()).decode()
+HTML(f'<img src="data:image/gif;base64,{gif}" alt="The walk as a film">')

@@ -159,7 +159,7 @@ def sweep(
     `vmap`-batched Newton solve; failed points are retried from any neighbour
     that walks. A point never raises: its `gait.result` says what happened.
 
-    **Arguments:** `period`, `tol`, `max_steps`, `integrator` as in `find_gait`
+    **Arguments:** `period`, `tol`, `max_steps`, `integrator` as in [`find_gait`][jaxwalk.find_gait]
     (the same defaults, so the sweep and `find_gait` share compiled programs;
     warm starts converge in about two stride evaluations);
     `gradients`: `True` for d/d(field) of every first-order output (`speed`,
@@ -179,7 +179,7 @@ def sweep(
     starts (one batched walk) and Newton restarts from each walk's closest return
     (a grid keeps one `period`: no period-k switch).
 
-    **Returns:** a `Sweep` (`.to_dataframe()`, `.to_csv(path)`).
+    **Returns:** a [`Sweep`][jaxwalk.Sweep] (`.to_dataframe()`, `.to_csv(path)`).
     """
     if not isinstance(period, int | np.integer) or period < 1:
         raise ValueError(f"period must be a positive integer, got {period!r}")
