@@ -67,11 +67,13 @@ plt.show()
 # %%
 import base64
 
-from IPython.display import HTML
+from IPython.display import display
 
 anim = jw.plot.animate(walk, walker, "quickstart_walk.gif", fps=15)
 plt.close("all")  # the film is shown below, not its first frame
 print("film frames:", len(jw.plot.frames(walk, walker, fps=15)))
-# Shown as an HTML <img>: the docs site's notebook converter renders no image/gif.
+# One output in two forms: image/gif, and an HTML <img> for viewers that render
+# no image/gif (the docs site's notebook converter).
 gif = base64.b64encode(open("quickstart_walk.gif", "rb").read()).decode()
-HTML(f'<img src="data:image/gif;base64,{gif}" alt="The walk as a film">')
+img = f'<img src="data:image/gif;base64,{gif}" alt="The walk as a film">'
+display({"image/gif": gif, "text/html": img}, raw=True)

@@ -148,7 +148,9 @@ def main():
         d = W(center - r * up(q)) - c
         down = np.degrees(np.arctan2(d[1], d[0]))
         ax.add_patch(
-            Arc(c, 2 * r, 2 * r, theta1=down - 40, theta2=down + 40, color=color, lw=3.5)
+            Arc(
+                c, 2 * r, 2 * r, theta1=down - 40, theta2=down + 40, color=color, lw=3.5
+            )
         )
         ax.plot(*c, "+", color=color, ms=12, mew=2, zorder=6)
     ax.plot(*np.stack([W(s_center), W(contact)]).T, color="k", lw=1.0)
@@ -181,7 +183,9 @@ def main():
     # Centres of mass: `pose` lists hip, stance thigh, stance shank, swing thigh,
     # swing shank.
     for i, color in ((1, STANCE), (2, STANCE), (3, SWING), (4, SWING)):
-        ax.plot(*W(com[i]), marker="o", ms=13, mfc="white", mec=color, mew=2.2, zorder=9)
+        ax.plot(
+            *W(com[i]), marker="o", ms=13, mfc="white", mec=color, mew=2.2, zorder=9
+        )
         ax.plot(*W(com[i]), marker="o", ms=4, color=color, zorder=10)
 
     # Lengths, dimensioned on the straight stance leg (to its left).
@@ -201,17 +205,34 @@ def main():
     angle_mark(ax, w_center, q3, g, 0.14, "$q_3$", SWING, label_radius=0.15)
 
     handles = [
-        plt.Line2D([], [], color=STANCE, lw=5, label="stance leg, angle q1 (knee locked)"),
+        plt.Line2D(
+            [], [], color=STANCE, lw=5, label="stance leg, angle q1 (knee locked)"
+        ),
         plt.Line2D([], [], color=SWING, lw=5, label="swing thigh q2, swing shank q3"),
-        plt.Line2D([], [], ls="", marker="o", ms=12, mfc="white", mec="k", mew=2,
-                   label="segment centre of mass"),  # fmt: skip
-        plt.Line2D([], [], ls="", marker="+", ms=12, color="k", mew=2,
-                   label="foot arc centre, on the shank axis"),  # fmt: skip
+        plt.Line2D(
+            [],
+            [],
+            ls="",
+            marker="o",
+            ms=12,
+            mfc="white",
+            mec="k",
+            mew=2,
+            label="segment centre of mass",
+        ),  # fmt: skip
+        plt.Line2D(
+            [],
+            [],
+            ls="",
+            marker="+",
+            ms=12,
+            color="k",
+            mew=2,
+            label="foot arc centre, on the shank axis",
+        ),  # fmt: skip
         plt.Line2D([], [], ls="--", color=NORMAL, label="slope normal"),
     ]
-    ax.legend(
-        handles=handles, loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=12
-    )
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=12)
     fig.text(
         0.02,
         0.02,
