@@ -1,4 +1,17 @@
-"""Preset walkers from published body-segment data."""
+"""Preset walkers from published body-segment data.
+
+Two sources of segment masses, lengths, centres of mass and inertias:
+
+- GB/T 17245-2004 (the paper's reference: "Human Body Inertia Parameters for
+  Adults"), the Chinese national standard of body-segment inertial parameters of
+  adults, men and women. The paper this project starts from builds its walker from
+  the standard's adult-female thigh and shank, its Table 1 (`gb_female`,
+  `GBT_FEMALE`; `from_body(..., table="gbt17245")` scales them to a body).
+- de Leva P. (1996), "Adjustments to Zatsiorsky-Seluyanov's segment inertia
+  parameters", *Journal of Biomechanics* 29(9): 1223-1230: segment parameters as
+  fractions of stature and body mass, male and female, so that a walker can be
+  built for any person from their height and mass (`from_body`, `DE_LEVA`).
+"""
 
 import equinox as eqx
 
