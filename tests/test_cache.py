@@ -327,8 +327,9 @@ SWEEP_CHILD = textwrap.dedent(
 
 
 def test_sweep_kernels_are_stored_and_loaded():
-    # The session's store (shared with the other tests): whoever runs the batched
-    # kernels first compiles and stores them; this second process must load all.
+    # The test run's program store (shared with the other tests): whoever runs the
+    # batched kernels first compiles and stores them; this second process must load
+    # all.
     env = dict(os.environ)
     env.pop("EQX_ON_ERROR", None)
     runs = [

@@ -135,7 +135,7 @@ def test_walk_and_bifurcation_commands(capsys, tmp_path):
 
 def test_console_script_reuses_stored_programs(tmp_path, garcia_gait):
     """`python -m jaxwalk` (the console script) loads the gait program that another
-    process stored (this session's, for `garcia_gait`: a simplest walker, the
+    process stored (the test run's, for `garcia_gait`: a simplest walker, the
     class `--model simplest` runs) instead of compiling it, in each of two runs,
     which print the same gait; `cache info` lists it, `cache clear --stale` removes
     only another build's copy and `cache clear` removes it.
@@ -146,9 +146,9 @@ def test_console_script_reuses_stored_programs(tmp_path, garcia_gait):
     import subprocess
     import sys
 
-    session = Path(os.environ["JAXWALK_CACHE_DIR"]) / "programs"
+    shared = Path(os.environ["JAXWALK_CACHE_DIR"]) / "programs"
     (tmp_path / "programs").mkdir()
-    for path in session.glob("gait-*.jwx"):
+    for path in shared.glob("gait-*.jwx"):
         shutil.copy(path, tmp_path / "programs")
     copied = sorted(p.name for p in (tmp_path / "programs").iterdir())
     assert copied

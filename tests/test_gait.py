@@ -116,7 +116,7 @@ def test_readme_one_liner_prints_a_gait_without_enabling_x64():
         capture_output=True,
         text=True,
         timeout=600,
-        # A bare environment, but the session's program store (the program is the
+        # A bare environment, but the test run's program store (the program is the
         # one the in-process tests of this walker use).
         env={
             "JAX_PLATFORMS": "cpu",

@@ -2,7 +2,7 @@
 
 The baseline is an independent hand-derived NumPy/SciPy implementation (solve_ivp
 events, scipy root, finite differences); these tests pin it to jaxwalk so the
-benchmark compares like with like. They reuse the session's `gbt_gait` and the
+benchmark compares like with like. They reuse the test run's `gbt_gait` and the
 `sensitivity(gbt, "speed", guess=gbt_gait)` call of `test_sensitivity.py`, so they add
 no JAX compile of their own in a full run.
 """
