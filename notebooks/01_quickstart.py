@@ -27,7 +27,7 @@ print(gait)
 # %% [markdown]
 # The period-1 gait has a multiplier below −1: it is unstable through a period
 # doubling. A walker released near it keeps walking, on an aperiodic attractor around
-# it. Twenty steps from a small perturbation:
+# it. Six steps from a small perturbation:
 
 # %%
 walk = jw.simulate(walker, gait.state + 1e-3, steps=6, samples=30)
@@ -61,13 +61,18 @@ fig = jw.plot.snapshots(walk, walker, count=10)
 plt.show()
 
 # %% [markdown]
-# A film is a file: `animate` writes a GIF here (next to the notebook) that you can
-# share or put in a slide, and the notebook shows it.
+# A film is a file: `animate` writes a GIF into `out/` next to the notebook (a
+# folder git ignores) that you can share or put in a slide, and the notebook shows
+# it.
 
 # %%
+from pathlib import Path
+
 from IPython.display import Image
 
-anim = jw.plot.animate(walk, walker, "quickstart_walk.gif", fps=15)
+GIF = Path("out") / "quickstart_walk.gif"
+GIF.parent.mkdir(exist_ok=True)
+anim = jw.plot.animate(walk, walker, GIF, fps=15)
 plt.close("all")  # the film is shown below, not its first frame
 print("film frames:", len(jw.plot.frames(walk, walker, fps=15)))
-Image(filename="quickstart_walk.gif")
+Image(filename=GIF)

@@ -34,9 +34,14 @@ RADII = [0.40, 0.41, 0.42]
 SLOPES = [0.20, 0.21, 0.22]
 FIGS = {
     "Fig. 4: shank length (thigh fixed)": (axes.shank_length, 0.38, 0.48, "m"),
-    "Fig. 5: shank / leg ratio (leg fixed)": (axes.shank_ratio, 0.50, 0.56, "1"),
+    "Fig. 5: shank / leg ratio (leg fixed)": (axes.shank_ratio, 0.50, 0.56, "ratio"),
     "Fig. 6: leg length (whole leg scaled)": (axes.leg_length, 0.71, 1.00, "m"),
-    "Fig. 7: foot radius / leg length": (axes.foot_radius_fraction, 0.395, 0.435, "1"),
+    "Fig. 7: foot radius / leg length": (
+        axes.foot_radius_fraction,
+        0.395,
+        0.435,
+        "ratio",
+    ),
 }
 
 # %%
@@ -63,10 +68,38 @@ for title, (make, lo, hi, unit) in FIGS.items():
     print(title, "--", sw)
 
 # %% [markdown]
-# Speed against each parameter: filled markers are stable period-1 gaits, open ones
-# unstable; black segments are the exact gradients; crosses the long-run speed.
+# Speed against each parameter, one colour a curve: the solid line and its circles
+# are the period-1 gait's speed (filled: stable, open: unstable), the black segments
+# the exact gradients dv/dx, and the dashed line with crosses the long-run speed of
+# the walker released next to the gait (the mean over its steps after the
+# transient). The legend under the plots says the same.
 
 # %%
+from matplotlib.lines import Line2D
+
+KEY = [
+    Line2D([], [], color="0.4", lw=1, label="period-1 gait speed (solid line)"),
+    Line2D([], [], color="0.4", ls="none", marker="o", label="stable gait (filled o)"),
+    Line2D(
+        [],
+        [],
+        color="0.4",
+        ls="none",
+        marker="o",
+        mfc="none",
+        label="unstable (open o)",
+    ),
+    Line2D([], [], color="k", lw=1.5, alpha=0.7, label="exact gradient dv/dx"),
+    Line2D(
+        [],
+        [],
+        color="0.4",
+        ls="--",
+        marker="x",
+        lw=0.8,
+        label="long-run speed (x, dashed)",
+    ),
+]
 fig, axs = plt.subplots(2, 2, figsize=(11, 8))
 for ax, (title, (sw, dvdx, walks, curves, label, unit)) in zip(
     axs.ravel(), results.items(), strict=True
@@ -84,9 +117,10 @@ for ax, (title, (sw, dvdx, walks, curves, label, unit)) in zip(
             long_run=long_run[:, j],
         )
     ax.set_title(title, fontsize=10)
-    ax.set_xlabel(f"{sw.axes[0].name} ({unit})")
+    ax.set_xlabel(f"{sw.axes[0].name.replace('_', ' ')} ({unit})")
     ax.legend(fontsize=8)
-fig.tight_layout()
+fig.legend(handles=KEY, loc="lower center", ncol=5, fontsize=8, frameon=False)
+fig.tight_layout(rect=(0, 0.04, 1, 1))
 plt.show()
 
 # %% [markdown]

@@ -93,6 +93,8 @@ if not QUICK:
     print(foot_atlas)
     fig, ax = plt.subplots(figsize=(6, 4.4))
     jw.plot.atlas(foot_atlas, ax=ax)
+    ax.set_xlabel("slope (rad)")
+    ax.set_ylabel("foot radius (m)")
     for r, label in ((0.4 * L0, "r = 0.4 L"), (0.40, "r = 0.40 m")):
         ax.axhline(r, color="k", ls="--", lw=0.7)
         ax.annotate(label, (slopes[0], r), fontsize=7, va="bottom")
@@ -119,6 +121,11 @@ if not QUICK:
     )
     planes = {"foot radius in metres": ("leg_length", legs)}
     planes["foot radius scaled with the leg"] = ("leg_length_scaled_foot", legs_scaled)
+    # The axes' labels, with units, for the sweep axes' identifiers.
+    LABELS = {
+        "leg_length": "leg length, foot radius fixed (m)",
+        "leg_length_scaled_foot": "leg length, foot scaled (m)",
+    }
     leg_atlases = {
         title: jw.atlas(walker, ("slope", slopes2), b, max_points=40)
         for title, b in planes.items()
@@ -130,6 +137,8 @@ if not QUICK:
     )
     for ax, (title, a) in zip(axs[0], leg_atlases.items(), strict=True):
         jw.plot.atlas(a, ax=ax)
+        ax.set_xlabel("slope (rad)")
+        ax.set_ylabel(LABELS[a.parameters[1]])
         ax.set_title(f"slope and leg length, {title}", fontsize=9)
     fig.tight_layout()
     plt.show()

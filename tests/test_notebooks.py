@@ -1,8 +1,8 @@
 """The notebooks are notebooks: each `NAME.ipynb` (committed with the outputs of a
 full-size run) is the jupytext pair of `NAME.py` (py:percent) with the same cells,
 and each runs through a Jupyter kernel (nbclient), at its small `JAXWALK_QUICK=1`
-size, with its results checked. The kernels inherit the session's stored-program
-and compilation caches (tests/conftest.py), so they load what the tests compiled."""
+size, with its results checked. The kernels inherit the test run's program store
+and compilation cache (tests/conftest.py), so they load what the tests compiled."""
 
 import json
 from pathlib import Path
@@ -106,7 +106,8 @@ def test_quickstart(execute, tmp_path):
     assert _images(nb, "image/gif")  # the film, shown inline
     from PIL import Image
 
-    with Image.open(tmp_path / "quickstart_walk.gif") as im:
+    # The film lands in the notebook's git-ignored `out/` folder.
+    with Image.open(tmp_path / "out" / "quickstart_walk.gif") as im:
         assert im.n_frames == got["frames"]
 
 
