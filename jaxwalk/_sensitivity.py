@@ -17,10 +17,9 @@ from ._gait import Gait, gait_at
 from ._integrator import Integrator
 from ._misc import nan_where
 from ._models import AbstractWalker
-from ._outputs import GAIT, SENSITIVE, derivative_unit
+from ._outputs import FIRST_ORDER, GAIT, SENSITIVE, derivative_unit
 from ._simulate import Simulation
 from ._strategies import Strategy
-from ._stride import FIRST_ORDER
 
 __all__ = ["OUTPUTS", "Derivatives", "Sensitivity", "gait_derivatives", "sensitivity"]
 

@@ -12,7 +12,6 @@ from ._outputs import FIRST_ORDER
 from ._results import RESULTS
 
 __all__ = [
-    "FIRST_ORDER",
     "finite_residual",
     "flat_tangent",
     "flatten_fields",

@@ -9,9 +9,9 @@ from .._arguments import NO_GUESS
 from .._cache import cached
 from .._misc import nan_where
 from .._models._validate import rules_ok
+from .._outputs import FIRST_ORDER
 from .._results import RESULTS
 from .._strategies import as_plan
-from .._stride import FIRST_ORDER
 from ._implicit import gait_point, radius_of, spectral_radius
 from ._record import Gait
 from ._verify import verify_gait

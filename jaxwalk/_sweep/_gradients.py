@@ -5,9 +5,9 @@ import jax.tree_util as jtu
 import numpy as np
 
 from .._batch import take
+from .._outputs import FIRST_ORDER
 from .._sensitivity import gait_derivatives
 from .._strategies import as_plan
-from .._stride import FIRST_ORDER
 from ._kernels import gradients_many
 
 __all__ = ["grid_gradients"]

@@ -21,11 +21,11 @@ from .._find import WALK_STEPS, credit_walk, walk_starts
 from .._gait import Gait, solve_gait
 from .._integrator import Integrator
 from .._models import AbstractWalker, rule_errors
+from .._outputs import FIRST_ORDER
 from .._results import RESULTS, code, from_code, is_successful
 from .._sensitivity import OUTPUTS
 from .._simulate import Simulation
 from .._strategies import Found, as_strategy
-from .._stride import FIRST_ORDER
 from ._gradients import grid_gradients
 from ._kernels import device_count, solve_many
 from ._table import Sweep
