@@ -12,13 +12,12 @@ from .._arguments import canonical_model
 from .._axes import Axis
 from .._config import entry_point
 from .._gait import Gait
-from .._outputs import STATE, column, finite_or_none
+from .._outputs import FIRST_ORDER, STATE, column, finite_or_none
 from .._results import RESULTS, code, from_code, is_successful
 
 __all__ = ["Sweep"]
 
-#: The table's gait columns, in its order (names and units from `_outputs`).
-_FIRST = ("speed", "slope_speed", "step_time", "step_length", "froude")
+#: The table's contact columns (names and units from `_outputs`).
 _CONTACT = ("foot_arc", "swing_clearance", "swing_clearance_time")
 
 
@@ -132,7 +131,7 @@ class Sweep(eqx.Module):
             return np.asarray(x).reshape(n, *np.shape(x)[nd:])
 
         state = flat(g.state)
-        for name in _FIRST:
+        for name in FIRST_ORDER:
             cols[column(name)] = flat(getattr(g, name))
         for i, q in enumerate(STATE):
             cols[column(q.name, q.unit)] = state[:, i]
