@@ -109,6 +109,15 @@ class Point(eqx.Module):
         return bool(self.converged) and bool(is_successful(self.record.result))
 
 
+class _Corrected(eqx.Module):
+    """The corrector's end point `y`, whether Newton `converged` there, and its
+    `steps`."""
+
+    y: jax.Array
+    converged: jax.Array
+    steps: jax.Array
+
+
 @cached("arclength-correct")
 @eqx.filter_jit
 def _correct(problem, y_pred, t, newton):
@@ -131,13 +140,14 @@ def _correct(problem, y_pred, t, newton):
             throw=False,
         )
         ok = (sol.result == optx.RESULTS.successful) & jnp.all(jnp.isfinite(sol.value))
-        return sol.value, ok, jnp.asarray(sol.stats["num_steps"], jnp.int32)
+        return _Corrected(sol.value, ok, jnp.asarray(sol.stats["num_steps"], jnp.int32))
 
     def hold(y0):
-        return y0, jnp.asarray(True), jnp.asarray(0, jnp.int32)
+        return _Corrected(y0, jnp.asarray(True), jnp.asarray(0, jnp.int32))
 
     # (One program for both: only the branch taken runs.)
-    y, converged, steps = jax.lax.cond(newton, solve, hold, y_pred)
+    corrected = jax.lax.cond(newton, solve, hold, y_pred)
+    y, converged, steps = corrected.y, corrected.converged, corrected.steps
 
     def with_value(z):
         f, aux = problem.residual(z)

@@ -84,11 +84,21 @@ def _bind_lapack(device):
 
     jaxlib binds its LAPACK kernels (on a GPU: its host-side eigensolver) the first
     time it lowers a linear-algebra op; a loaded executable calls them without
-    lowering anything, and crashes if they are unbound. jax has no public call that
-    binds them alone, so one small eigenvalue problem is lowered (not compiled) for
-    `device`: its lowering binds them as the stored program's did. A platform
-    without such kernels (nothing to bind) refuses the op; that is not an error.
+    lowering anything, and crashes if they are unbound. On the CPU, jaxlib's
+    `lapack.prepare_lapack_call` (what its lowerings call) binds them directly.
+    Elsewhere, or should that function move, one small eigenvalue problem is
+    lowered (not compiled) for `device`, which binds them as the stored program's
+    lowering did, at the cost of a first trace. A platform without such kernels
+    refuses the op; that is not an error.
     """
+    if device.platform == "cpu":
+        try:
+            from jaxlib import lapack
+
+            lapack.prepare_lapack_call("getrf_ffi", np.float64)
+            return
+        except (ImportError, AttributeError):
+            pass
     with contextlib.suppress(Exception), jax.default_device(device):
         jax.jit(jnp.linalg.eigvals).lower(jax.ShapeDtypeStruct((1, 1), np.float32))
 
