@@ -34,10 +34,9 @@ GBT_FEMALE = dict(
 )
 
 
-def _angles(phase, q):
-    """The segment angles `(q1, q2, q3)` `(3,)`: the stance leg's, swing thigh's
-    and swing shank's (the shank's is the thigh's with the knee locked)."""
-    return jnp.stack([q[0], q[1], q[2] if phase == KNEE_FREE else q[1]])
+def _shank_angle(phase, q):
+    """The swing shank's angle `q3`: the thigh's `q2` with the knee locked."""
+    return q[2] if phase == KNEE_FREE else q[1]
 
 
 class _Joints(eqx.Module):
@@ -105,7 +104,7 @@ class KneedWalker(AbstractWalker):
         return m, jnp.stack([0.0 * it, it, is_, it, is_])
 
     def _joints(self, phase, q) -> "_Joints":
-        q1, q2, q3 = _angles(phase, q)
+        q1, q2, q3 = q[0], q[1], _shank_angle(phase, q)
         lt, ls, r = self.thigh_length, self.shank_length, self.foot_radius
         center = rolling_center(q1, r)
         hip = center + (self.length() - r) * up(q1)
@@ -113,7 +112,7 @@ class KneedWalker(AbstractWalker):
         return _Joints(center, hip, knee, knee - (ls - r) * up(q3))
 
     def pose(self, phase, q):
-        q1, q2, q3 = _angles(phase, q)
+        q1, q2, q3 = q[0], q[1], _shank_angle(phase, q)
         joints = self._joints(phase, q)
         hip, knee = joints.hip, joints.knee
         ct, cs, lt = self.thigh_com, self.shank_com, self.thigh_length
