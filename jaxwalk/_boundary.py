@@ -47,7 +47,7 @@ from ._axes import as_axis, measure, program_apply
 from ._config import entry_point
 from ._continuation import BranchPoint, continuation, gait_record
 from ._gait import Gait
-from ._integrator import Integrator
+from ._integrator import Integrator, twice_differentiable
 from ._kinds import (
     BOUNDARY_KINDS,
     KINDS,
@@ -98,8 +98,12 @@ class BoundaryCurve(ArclengthProblem):
         m = self.walker(z)
         x = z[:-2]
 
+        # Newton differentiates this residual, which holds the stride's
+        # Jacobian: a second derivative.
+        integrator = twice_differentiable(self.integrator)
+
         def stride(x_):
-            xk, records = stride_power(m, x_, self.period, self.integrator)
+            xk, records = stride_power(m, x_, self.period, integrator)
             return xk, (xk, records)
 
         dp, (xk, records) = jax.jacfwd(stride, has_aux=True)(x)

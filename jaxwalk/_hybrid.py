@@ -6,6 +6,7 @@ import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import jax.tree_util as jtu
 import optimistix as optx
 
 from ._mechanics import (
@@ -254,46 +255,34 @@ class _PhaseEnd(eqx.Module):
     q: jax.Array
     qd: jax.Array
     result: RESULTS
-    solution: diffrax.Solution
+    solution: diffrax.Solution | None
     lowest: tuple
 
 
-def _solve_phase(model, phase, q, qd, opts, arc, *, dense) -> _PhaseEnd:
-    """One continuous phase to its event (`_PhaseEnd`; the swing foot's lowest
-    point is that of the arc `± arc` = `(cos, sin)`, `lowest_foot_point`)."""
-    n = q.shape[0]
-    t_bound = opts.time_bound * model.time_scale()
+def _phase_event(model, phase, n, opts):
+    """The phase's `diffrax.Event`: its guard's down-crossing, or the stance leg
+    lying flat."""
 
+    # diffrax calls a condition by keyword: `y` is the solver's state, a tuple
+    # `(y, ẏ)` in the augmented solve.
     def main(t, y, args, **kwargs):
+        y = y[0] if isinstance(y, tuple) else y
         return model.guard(phase, y[:n], y[n:])
 
     def fell(t, y, args, **kwargs):
         # The stance leg parallel to the slope: the walker lies on the ground.
+        y = y[0] if isinstance(y, tuple) else y
         return jnp.cos(y[0])
 
-    def height(y):
-        return _swing_foot(model, phase, y[:n], y[n:], *arc)
-
-    event = diffrax.Event(
+    return diffrax.Event(
         (main, fell),
         root_finder=optx.Newton(rtol=opts.event_tol, atol=opts.event_tol),
         direction=(model.guard_direction(phase), False),
     )
-    solver = _LowestPoint(opts.solver, height, lift_off=phase == 0)
-    sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(_vector_field(model, phase, n)),
-        solver,
-        0.0,
-        t_bound,
-        None,
-        jnp.concatenate([q, qd]),
-        stepsize_controller=opts.controller(),
-        event=event,
-        saveat=diffrax.SaveAt(t1=True, dense=dense, solver_state=True),
-        adjoint=diffrax.ForwardMode(),
-        max_steps=opts.max_steps,
-        throw=False,
-    )
+
+
+def _phase_result(model, phase, sol):
+    """The phase's `RESULTS` code from its diffrax solution."""
     hit, fall = sol.event_mask
     sol_result = RESULTS.promote(sol.result)
     plan = model.impact_plan(phase)
@@ -302,7 +291,7 @@ def _solve_phase(model, phase, q, qd, opts, arc, *, dense) -> _PhaseEnd:
         if plan is not None and not plan[1]
         else RESULTS.no_heel_strike
     )
-    result = RESULTS.where(
+    return RESULTS.where(
         hit,
         RESULTS.successful,
         RESULTS.where(
@@ -311,10 +300,167 @@ def _solve_phase(model, phase, q, qd, opts, arc, *, dense) -> _PhaseEnd:
             RESULTS.where(sol_result == RESULTS.successful, no_event, sol_result),
         ),
     )
+
+
+def _integrate_phase(model, phase, q, qd, opts, arc, *, dense) -> _PhaseEnd:
+    """One continuous phase to its event, integrated as it stands (`_PhaseEnd`; the
+    swing foot's lowest point is that of the arc `± arc` = `(cos, sin)`,
+    `lowest_foot_point`). Derivatives of it differentiate the solver."""
+    n = q.shape[0]
+
+    def height(y):
+        return _swing_foot(model, phase, y[:n], y[n:], *arc)
+
+    solver = _LowestPoint(opts.solver, height, lift_off=phase == 0)
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(_vector_field(model, phase, n)),
+        solver,
+        0.0,
+        opts.time_bound * model.time_scale(),
+        None,
+        jnp.concatenate([q, qd]),
+        stepsize_controller=opts.controller(),
+        event=_phase_event(model, phase, n, opts),
+        saveat=diffrax.SaveAt(t1=True, dense=dense, solver_state=True),
+        adjoint=diffrax.ForwardMode(),
+        max_steps=opts.max_steps,
+        throw=False,
+    )
     y = sol.ys[-1]
     lowest = solver.close(sol.solver_state, sol.ts[-1], y)
     return _PhaseEnd(
-        t=sol.ts[-1], q=y[:n], qd=y[n:], result=result, solution=sol, lowest=lowest
+        t=sol.ts[-1],
+        q=y[:n],
+        qd=y[n:],
+        result=_phase_result(model, phase, sol),
+        solution=sol,
+        lowest=lowest,
+    )
+
+
+def _jvp(fn, primals, tangents):
+    """`jax.jvp(fn, primals, tangents)` where `tangents` may hold `None` for a zero
+    (a leaf nobody differentiates)."""
+    leaves, tree = jtu.tree_flatten(primals)
+    t_leaves = tree.flatten_up_to(tangents)
+    live = [i for i, t in enumerate(t_leaves) if t is not None]
+
+    def moved(*values):
+        full = list(leaves)
+        for i, v in zip(live, values, strict=True):
+            full[i] = v
+        return fn(*jtu.tree_unflatten(tree, full))
+
+    return jax.jvp(moved, [leaves[i] for i in live], [t_leaves[i] for i in live])
+
+
+def _state_norm(norm):
+    """A controller norm that sees the state `z[0]` only, not its tangent."""
+    return lambda z: norm(z[0])
+
+
+@eqx.filter_custom_jvp
+def _flow(model, q, qd, opts, arc, *, phase):
+    """`(t, q, q̇, result, lowest)` of one phase at its event (`_integrate_phase`).
+
+    Its derivative is that of the continuous flow (the variational equations,
+    `_flow_jvp`), not of the solver's discretisation."""
+    end = _integrate_phase(model, phase, q, qd, opts, arc, dense=False)
+    return end.t, end.q, end.qd, end.result, end.lowest
+
+
+@_flow.def_jvp
+def _flow_jvp(primals, tangents, *, phase):
+    """The tangent of the phase's end from one augmented solve.
+
+    Along the phase the state's tangent `ẏ` obeys the variational equations
+    `d ẏ/dt = ∂f/∂y ẏ + ∂f/∂p ṗ` (`ṗ` the walker's field tangent), integrated
+    beside the state `y` with the step-size controller's norm on `y` alone, so the
+    state's steps, and hence `y`, are those of the plain solve. At the event
+    `g(y(t*), p) = 0` the end time moves by `ṫ* = -(∂g/∂y ẏ + ∂g/∂p ṗ) / (∂g/∂y f)`
+    and the end state by `ẏ + f ṫ*`: with the impact's own derivative (the closed
+    form `impact`, differentiated outside) this is the saltation matrix. The next
+    phase starts its clock at zero from the post-impact state, so the `f⁺` term of
+    the saltation matrix on a common time axis is not needed."""
+    model, q, qd, opts, arc = primals
+    t_model, t_q, t_qd, _, _ = tangents
+    n = q.shape[0]
+    zeros = jnp.zeros_like(q)
+    y0 = jnp.concatenate([q, qd])
+    ydot0 = jnp.concatenate(
+        [zeros if t_q is None else t_q, zeros if t_qd is None else t_qd]
+    )
+    field = _vector_field(model, phase, n)
+
+    def augmented(t, z, args):
+        y, ydot = z
+        return _jvp(
+            lambda m, y_: _vector_field(m, phase, n)(t, y_, None),
+            (model, y),
+            (t_model, ydot),
+        )
+
+    def height(z):
+        return _swing_foot(model, phase, z[0][:n], z[0][n:], *arc)
+
+    controller = opts.controller()
+    if isinstance(controller, diffrax.PIDController):
+        controller = eqx.tree_at(
+            lambda c: c.norm, controller, _state_norm(controller.norm)
+        )
+    solver = _LowestPoint(opts.solver, height, lift_off=phase == 0)
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(augmented),
+        solver,
+        0.0,
+        opts.time_bound * model.time_scale(),
+        None,
+        (y0, ydot0),
+        stepsize_controller=controller,
+        event=_phase_event(model, phase, n, opts),
+        saveat=diffrax.SaveAt(t1=True, solver_state=True),
+        adjoint=diffrax.ForwardMode(),
+        max_steps=opts.max_steps,
+        throw=False,
+    )
+    t_end = sol.ts[-1]
+    y, ydot = sol.ys[0][-1], sol.ys[1][-1]
+    hit, fall = sol.event_mask
+    f = field(t_end, y, None)
+
+    def guard(m, y_):
+        return m.guard(phase, y_[:n], y_[n:])
+
+    # The guard's rate along the flow and its change with the start and fields;
+    # the fall's guard `cos y₀` likewise.
+    rate = jax.jvp(lambda y_: guard(model, y_), (y,), (f,))[1]
+    moved = _jvp(guard, (model, y), (t_model, ydot))[1]
+    fall_rate, fall_moved = -jnp.sin(y[0]) * f[0], -jnp.sin(y[0]) * ydot[0]
+    dt = jnp.where(
+        hit,
+        -moved / jnp.where(hit, rate, 1.0),
+        jnp.where(fall, -fall_moved / jnp.where(fall, fall_rate, 1.0), 0.0),
+    )
+    ydot = ydot + f * dt
+    lowest = solver.close(sol.solver_state, t_end, (y, ydot))
+    result = _phase_result(model, phase, sol)
+    out = (t_end, y[:n], y[n:], result, lowest)
+    t_out = (dt, ydot[:n], ydot[n:], jtu.tree_map(lambda _: None, result), (None, None))
+    return out, t_out
+
+
+def _solve_phase(model, phase, q, qd, opts, arc, *, dense) -> _PhaseEnd:
+    """One continuous phase to its event (`_PhaseEnd`; the swing foot's lowest
+    point is that of the arc `± arc` = `(cos, sin)`, `lowest_foot_point`).
+
+    With `dense` (a trajectory to draw) or `Integrator(derivatives="solver")` it
+    is `_integrate_phase`; otherwise `_flow`, whose derivatives are the
+    variational ones, and `solution` is `None`."""
+    if dense or opts.derivatives == "solver":
+        return _integrate_phase(model, phase, q, qd, opts, arc, dense=dense)
+    t, q_end, qd_end, result, lowest = _flow(model, q, qd, opts, arc, phase=phase)
+    return _PhaseEnd(
+        t=t, q=q_end, qd=qd_end, result=result, solution=None, lowest=lowest
     )
 
 

@@ -1,6 +1,8 @@
 """The continuous phases' integration options: the diffrax solver, its step-size
 controller, tolerances and limits (`Integrator`), and the walk's default."""
 
+import dataclasses
+
 import diffrax
 import equinox as eqx
 import jax.numpy as jnp
@@ -8,7 +10,7 @@ import numpy as np
 
 from ._misc import as_field, positive_int
 
-__all__ = ["WALKING", "Integrator", "check_integrator"]
+__all__ = ["WALKING", "Integrator", "check_integrator", "twice_differentiable"]
 
 
 _SOLVERS = {"dopri8": diffrax.Dopri8, "tsit5": diffrax.Tsit5, "dopri5": diffrax.Dopri5}
@@ -33,6 +35,9 @@ _POSITIVE = {
     "time_bound": "a positive number of time units sqrt(L/g) (e.g. 20.0)",
     "event_tol": "a positive tolerance of the event root find (e.g. 1e-13)",
 }
+
+
+_DERIVATIVES = ("variational", "solver")
 
 
 class Integrator(eqx.Module):
@@ -68,11 +73,21 @@ class Integrator(eqx.Module):
       swing foot dips below it is `RESULTS.swing_foot_scuffs` (`0.0`: the foot may
       not pass below the slope; a positive margin for a robot that must clear
       bumps).
+    - `derivatives`: how the stride map is differentiated (Newton's Jacobian, the
+      multipliers, every gradient). `"variational"` (default): the variational
+      equations integrated beside the state, with the event time's correction at
+      each impact (the saltation matrix), i.e. the exact derivative of the
+      continuous flow, to the integration tolerance. `"solver"`: forward-mode
+      autodiff through the adaptive, event-located solve, i.e. the derivative of
+      its discretisation. The two agree to about the tolerance (tests/
+      test_variational.py); the variational program compiles in a fraction of the
+      time.
 
     `rtol`, `atol`, `time_bound`, `event_tol` and `max_contact_angle` are stored as
     float64 NumPy scalars: they are arguments of the compiled programs, so changing
     one compiles nothing again; `solver`, `stepsize_controller`, `max_steps`,
-    `swing_foot_arc` and `min_swing_clearance` are part of the program.
+    `swing_foot_arc`, `min_swing_clearance` and `derivatives` are part of the
+    program.
     """
 
     solver: diffrax.AbstractSolver = eqx.field(
@@ -89,6 +104,7 @@ class Integrator(eqx.Module):
     max_contact_angle: float = eqx.field(converter=as_field, default=1.2)
     swing_foot_arc: float | None = eqx.field(static=True, default=None)
     min_swing_clearance: float | None = eqx.field(static=True, default=None)
+    derivatives: str = eqx.field(static=True, default="variational")
 
     def __check_init__(self):
         for name, what in _POSITIVE.items():
@@ -114,6 +130,12 @@ class Integrator(eqx.Module):
                 f"swing_foot_arc must be None (the arc the step rolls on) or an "
                 f"angle in [0, pi/2] rad, got {arc!r}"
             )
+        if self.derivatives not in _DERIVATIVES:
+            raise ValueError(
+                f"derivatives must be one of {', '.join(map(repr, _DERIVATIVES))} "
+                f"(the variational equations, or autodiff through the solver), got "
+                f"{self.derivatives!r}"
+            )
         clear = self.min_swing_clearance
         if clear is not None and not (
             isinstance(clear, int | float) and abs(clear) < float("inf")
@@ -128,6 +150,16 @@ class Integrator(eqx.Module):
         if self.stepsize_controller is not None:
             return self.stepsize_controller
         return diffrax.PIDController(rtol=self.rtol, atol=self.atol)
+
+
+def twice_differentiable(integrator):
+    """`integrator` for a map that is differentiated twice (the multipliers'
+    derivatives, a boundary's bordered Newton): autodiff through the solver
+    (`derivatives="solver"`), whose derivative is itself differentiable. A second
+    derivative through the variational rule would differentiate its augmented
+    solve under the first derivative's `vmap`, which jax 0.10 fails to lower (an
+    ill-typed operation in the event root find's batched `cond`)."""
+    return dataclasses.replace(integrator, derivatives="solver")
 
 
 def check_integrator(integrator):

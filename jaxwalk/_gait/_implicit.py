@@ -9,6 +9,7 @@ import optimistix as optx
 from jaxtyping import Array, Float
 
 from .._cache import cached
+from .._integrator import twice_differentiable
 from .._strategies import Found
 from .._stride import (
     flat_tangent,
@@ -131,6 +132,7 @@ def spectral_radius(model, x, jac, *, period, integrator):
 def _spectral_radius_jvp(primals, tangents, *, period, integrator):
     model, x, jac = primals
     t_model, t_x, _ = tangents
+    integrator = twice_differentiable(integrator)
     flat, rebuild = flatten_fields(model)
     n = x.shape[0]
 
@@ -157,6 +159,7 @@ def multiplier_derivatives(model, x, period, integrator):
     from one forward pass over `(x, fields)` of the Jacobian (second derivatives of
     the stride map, exact). Any smooth function of the multipliers (an eigenvalue,
     the characteristic polynomial's coefficients) differentiates from these."""
+    integrator = twice_differentiable(integrator)
     flat, rebuild = flatten_fields(model)
     n = x.shape[0]
 
