@@ -13,13 +13,13 @@ from ._arguments import prepare, raise_if_failed
 from ._cache import cached
 from ._config import entry_point
 from ._find import solve_with_strategy
-from ._gait import Gait, gait_at
+from ._gait import Gait, gait_at, solve_gait
 from ._integrator import Integrator
 from ._misc import nan_where
 from ._models import AbstractWalker
 from ._outputs import FIRST_ORDER, GAIT, SENSITIVE, derivative_unit
 from ._simulate import Simulation
-from ._strategies import Strategy
+from ._strategies import Strategy, as_plan
 
 __all__ = ["OUTPUTS", "Derivatives", "Sensitivity", "gait_derivatives", "sensitivity"]
 
@@ -180,15 +180,22 @@ def sensitivity(
     model, x0, opts = args.model, args.x0, args.opts
     outputs = ("spectral_radius",) if output == "spectral_radius" else FIRST_ORDER
 
-    # All first-order outputs share one compiled program; the spectral radius (a
-    # second derivative of the stride map) has its own.
+    # The gait comes from the program `find_gait` runs; the derivatives from a
+    # second, smaller one at its state (no Newton). A caller who has found the
+    # gait has compiled the first already. All first-order outputs share one
+    # derivative program; the spectral radius (a second derivative of the stride
+    # map) has its own.
     def solve(m, x, p, plan):
-        out = gait_derivatives(m, x, outputs, replace(opts, period=p), plan)
-        return out.gait, out
+        return solve_gait(m, x, replace(opts, period=p), plan), None
 
-    gait, out = solve_with_strategy(model, x0, opts, strategy, solve)
+    gait, _ = solve_with_strategy(model, x0, opts, strategy, solve)
     if throw:
         gait = raise_if_failed(gait)
+    at_gait = replace(opts, period=gait.period)
+    out = gait_derivatives(
+        model, gait.state, outputs, at_gait, as_plan("auto"), at_guess=True
+    )
+    # A gait that failed has a NaN state, so `out` is NaN too.
     return Sensitivity(
         output=output,
         value=out.values[output],

@@ -43,7 +43,12 @@ def grid_gradients(stacked, gait, ok, outputs, opts, batch_size, n_dev):
         key = ("spectral_radius",)
         parts = [
             gait_derivatives(
-                take(stacked, int(i)), jnp.asarray(x), key, opts, as_plan("auto")
+                take(stacked, int(i)),
+                jnp.asarray(x),
+                key,
+                opts,
+                as_plan("auto"),
+                at_guess=True,
             ).gradients["spectral_radius"]
             for i, x in zip(idx, states, strict=True)
         ]
