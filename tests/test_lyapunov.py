@@ -58,7 +58,11 @@ def test_exponent_matches_two_nearby_walks(gbt, chaotic):
     b = jw.walk(gbt, x + eps * v0, steps=40, transient=20)
     fd = np.log(np.linalg.norm(b.sections[n - 1] - a.sections[n - 1]) / eps)
     tangent = float(np.sum(later.stretch[:n]))
-    assert tangent > 2  # the separation grows: chaos
+    # The separation grows (more than e-fold). How much over these 20 steps depends
+    # on where along the chaotic walk they fall, which moves with the gait's last
+    # digits (60 chaotic steps amplify 1e-11 to 1e-4); the exponent's sign is
+    # test_chaos_is_told_apart's.
+    assert tangent > 1
     np.testing.assert_allclose(tangent, fd, atol=1e-3)
 
 
