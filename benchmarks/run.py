@@ -13,6 +13,7 @@ to 1e-8. `--quick` shrinks every size (a smoke test of the harness: 40-step walk
 """
 
 import argparse
+import functools
 import importlib.util
 import json
 import os
@@ -242,27 +243,38 @@ def run(quick=False, repeats=None, out=print):
     return rows
 
 
-#: Issue 11's targets: (key, what, target, unit, "max" or "min").
+#: The targets: (key, what, target, unit, "max" or "min"). First contact (empty
+#: program store, whole process) and the warm rows are issue 33's; the rest are
+#: issue 11's.
 TARGETS = [
-    ("cli_gait_warm", "`jaxwalk gait`, whole process, cache warm", 3.0, "s", "max"),
+    ("cli_gait_cold", "`jaxwalk gait`, whole process, empty store", 10.0, "s", "max"),
     (
-        "cli_sens_warm",
-        "`jaxwalk sensitivity`, whole process, cache warm",
-        3.5,
+        "cli_sens_cold",
+        "`jaxwalk sensitivity`, whole process, empty store",
+        14.0,
         "s",
         "max",
     ),
-    ("cli_gait_cold", "`jaxwalk gait`, whole process, empty cache", 12.0, "s", "max"),
     (
-        "cli_sens_cold",
-        "`jaxwalk sensitivity`, whole process, empty cache",
-        20.0,
+        "cli_sens_more",
+        "`jaxwalk sensitivity` after `jaxwalk gait`, beyond a warm run",
+        6.0,
+        "s",
+        "max",
+    ),
+    ("rss_gait_cold", "peak RSS, first `jaxwalk gait`", 600.0, "MiB", "max"),
+    ("rss_sens_cold", "peak RSS, first `jaxwalk sensitivity`", 600.0, "MiB", "max"),
+    ("cli_gait_warm", "`jaxwalk gait`, whole process, store warm", 3.0, "s", "max"),
+    (
+        "cli_sens_warm",
+        "`jaxwalk sensitivity`, whole process, store warm",
+        1.6,
         "s",
         "max",
     ),
     (
         "fresh_find_gait",
-        "first `find_gait` in a fresh process after import, cache warm",
+        "first `find_gait` in a fresh process after import, store warm",
         1.5,
         "s",
         "max",
@@ -270,7 +282,7 @@ TARGETS = [
     (
         "sens_warm",
         "warm `sensitivity(guess=gait)` (gait, multipliers, 12 derivatives)",
-        0.020,
+        0.005,
         "s",
         "max",
     ),
@@ -284,11 +296,11 @@ TARGETS = [
     (
         "sweep_grad",
         "16 x 16 sweep with speed gradients, warm",
-        300.0,
+        600.0,
         "points/s",
         "min",
     ),
-    ("sweep", "16 x 16 sweep without gradients, warm", 600.0, "points/s", "min"),
+    ("sweep", "16 x 16 sweep without gradients, warm", 1200.0, "points/s", "min"),
     ("walk", "500-step walk, warm", 0.300, "s", "max"),
 ]
 
@@ -318,7 +330,7 @@ print(sb.speed_gradient_implicit(p, g.state)["foot_radius"])
 
 
 def _wall(argv, env, repeats=1):
-    """Median wall time of `argv` (a whole process), s."""
+    """Median wall time of `argv` (a whole process), s, and its output."""
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -329,19 +341,43 @@ def _wall(argv, env, repeats=1):
     return statistics.median(times), r.stdout
 
 
+def _first_contact(argv, env):
+    """`(wall s, peak RSS MiB)` of one whole process `argv`, its peak resident
+    memory as `/usr/bin/time -v` reports it (the process alone, not this one)."""
+    t0 = time.perf_counter()
+    r = subprocess.run(
+        ["/usr/bin/time", "-v", *argv], env=env, capture_output=True, text=True
+    )
+    wall = time.perf_counter() - t0
+    if r.returncode != 0:
+        raise SystemExit(f"{argv} failed: {r.stderr[-2000:]}")
+    for line in r.stderr.splitlines():
+        if "Maximum resident set size" in line:
+            return wall, int(line.split(":")[1]) / 1024
+    raise SystemExit("/usr/bin/time -v printed no peak RSS")
+
+
 def targets(quick=False, repeats=3, out=print):
     """Measure each of `TARGETS` (whole-process rows only in full mode): a dict."""
     got = {}
     env = dict(os.environ)
     env.pop("EQX_ON_ERROR", None)
     if not quick:
+        cli = [sys.executable, "-m", "jaxwalk"]
         with tempfile.TemporaryDirectory() as cache:
             env["JAXWALK_CACHE_DIR"] = cache
-            cli = [sys.executable, "-m", "jaxwalk"]
-            got["cli_gait_cold"], _ = _wall([*cli, "gait"], env)
+            got["cli_sens_cold"], got["rss_sens_cold"] = _first_contact(
+                [*cli, "sensitivity"], env
+            )
+        with tempfile.TemporaryDirectory() as cache:
+            env["JAXWALK_CACHE_DIR"] = cache
+            got["cli_gait_cold"], got["rss_gait_cold"] = _first_contact(
+                [*cli, "gait"], env
+            )
             got["cli_gait_warm"], _ = _wall([*cli, "gait"], env, repeats)
-            got["cli_sens_cold"], _ = _wall([*cli, "sensitivity"], env)
+            after_gait, _ = _wall([*cli, "sensitivity"], env)
             got["cli_sens_warm"], _ = _wall([*cli, "sensitivity"], env, repeats)
+            got["cli_sens_more"] = after_gait - got["cli_sens_warm"]
             fresh = [sys.executable, "-c", _FRESH]
             runs = [float(_wall(fresh, env)[1].split()[0]) for _ in range(repeats)]
             got["fresh_find_gait"] = statistics.median(runs)
@@ -387,6 +423,15 @@ def targets(quick=False, repeats=3, out=print):
     return got
 
 
+def _figure(x, *, unit, small):
+    """`x` in `unit` as the targets table prints it (ms where `small`)."""
+    if small:
+        return f"{x * 1e3:.1f} ms"
+    if unit == "s":
+        return f"{x:.2f} s"
+    return f"{x:,.0f} {unit}"
+
+
 def targets_table(got):
     """Markdown: each target, the measured figure, met or not."""
     lines = ["| target | wanted | measured | met |", "|---|---|---|---|"]
@@ -395,15 +440,7 @@ def targets_table(got):
             continue
         v = got[key]
         ok = v <= want if sense == "max" else v >= want
-        fmt = (
-            (lambda x: f"{x * 1e3:.1f} ms")
-            if unit == "s" and want < 1
-            else (
-                (lambda x: f"{x:.2f} s")
-                if unit == "s"
-                else (lambda x: f"{x:.0f} points/s")
-            )
-        )
+        fmt = functools.partial(_figure, unit=unit, small=unit == "s" and want < 1)
         wanted = ("≤ " if sense == "max" else "≥ ") + fmt(want)
         lines.append(f"| {what} | {wanted} | {fmt(v)} | {'yes' if ok else 'no'} |")
     return "\n".join(lines)
@@ -432,9 +469,7 @@ def main(argv=None):
     p.add_argument("--quick", action="store_true", help="small sizes, one repeat")
     p.add_argument("--repeats", type=int, default=None, help="warm repeats per row")
     p.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
-    p.add_argument(
-        "--no-targets", action="store_true", help="skip the issue-11 target rows"
-    )
+    p.add_argument("--no-targets", action="store_true", help="skip the target rows")
     args = p.parse_args(argv)
     t0 = time.perf_counter()
     rows = run(quick=args.quick, repeats=args.repeats)
