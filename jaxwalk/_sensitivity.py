@@ -4,6 +4,7 @@ from dataclasses import replace
 
 import equinox as eqx
 import jax
+import jax.numpy as jnp
 import jax.tree_util as jtu
 import numpy as np
 import optimistix as optx
@@ -12,14 +13,22 @@ from jaxtyping import Array, ArrayLike, Float
 from ._arguments import prepare, raise_if_failed
 from ._cache import cached
 from ._config import entry_point
-from ._find import solve_with_strategy
-from ._gait import Gait, gait_at, solve_gait
+from ._find import is_traced, solve_with_strategy
+from ._gait import (
+    Gait,
+    gait_at,
+    gait_from_point,
+    joint_derivatives,
+    point_at,
+    solve_gait,
+)
 from ._integrator import Integrator
 from ._misc import nan_where
 from ._models import AbstractWalker
 from ._outputs import FIRST_ORDER, GAIT, SENSITIVE, derivative_unit
 from ._simulate import Simulation
 from ._strategies import Strategy, as_plan
+from ._stride import flatten_fields
 
 __all__ = ["OUTPUTS", "Derivatives", "Sensitivity", "gait_derivatives", "sensitivity"]
 
@@ -119,15 +128,21 @@ def gait_derivatives(
 
     Forward mode over the fields through `gait_at`'s implicit rule: Newton runs once
     (a primal value), the Jacobian of the stride over `(x, fields)` once, and each
-    field's tangent is a matrix product and a 3 × 3 solve."""
-    radius = "spectral_radius" in outputs
+    field's tangent is a matrix product and a 3 × 3 solve. At a verified gait
+    (`at_guess`) the first-order outputs take that one pass directly."""
+    if at_guess and "spectral_radius" not in outputs:
+        grads, values, gait = _at_gait(model, x0, outputs, opts)
+    else:
+        radius = "spectral_radius" in outputs
 
-    def f(m):
-        gait = gait_at(m, x0, opts, strategy, radius_tangent=radius, at_guess=at_guess)
-        values = {o: getattr(gait, o) for o in outputs}
-        return values, (values, gait)
+        def f(m):
+            gait = gait_at(
+                m, x0, opts, strategy, radius_tangent=radius, at_guess=at_guess
+            )
+            values = {o: getattr(gait, o) for o in outputs}
+            return values, (values, gait)
 
-    grads, (values, gait) = jax.jacfwd(f, has_aux=True)(model)
+        grads, (values, gait) = jax.jacfwd(f, has_aux=True)(model)
     # NaN where there is no gait (never a number with a failure code), and the
     # elasticities, here rather than as eager operations after the call.
     grads, values = nan_where(gait.ok, (grads, values))
@@ -138,6 +153,35 @@ def gait_derivatives(
     return Derivatives(
         gradients=grads, values=values, elasticities=elasticities, gait=gait
     )
+
+
+def _at_gait(model, x, outputs, opts):
+    """`(gradients, values, gait)` of the first-order `outputs` at the verified
+    gait state `x`: the implicit rule's one forward pass, taken directly (what
+    `jax.jacfwd` of `gait_at` computes, without its per-field machinery)."""
+    joint = joint_derivatives(model, x, opts)
+    gait = gait_from_point(model, point_at(model, x, joint), opts, radius_tangent=False)
+    flat, rebuild = flatten_fields(model)
+    _, dv = joint.fixed_point(jnp.eye(flat.shape[0], dtype=flat.dtype))
+    rows = {o: FIRST_ORDER.index(o) for o in outputs}
+    grads = {o: rebuild(dv[i]) for o, i in rows.items()}
+    values = {o: getattr(gait, o) for o in outputs}
+    return grads, values, gait
+
+
+def _at_given_gait(model, guess, opts, at):
+    """The derivative program's `Derivatives` at a `Gait` guess that is already this
+    walker's gait (concrete, verified here, its stride returning it to within
+    Newton's `tol`, the period asked for), else `None`. Newton from such a guess
+    would stop within `tol` of it: the gait program is skipped."""
+    if not isinstance(guess, Gait) or guess.period != opts.period:
+        return None
+    if is_traced(model, guess) or np.ndim(guess.ok) or not bool(guess.ok):
+        return None
+    out = at(guess)
+    x = np.asarray(out.gait.state)
+    close = float(out.gait.residual) <= opts.tol * (1 + np.max(np.abs(x)))
+    return out if bool(out.gait.ok) and close else None
 
 
 @entry_point
@@ -161,6 +205,9 @@ def sensitivity(
     forward pass of the stride over `(x*, every field)` at the converged gait; no
     finite differences and no unrolled Newton. Works under `jax.jit` and `jax.vmap`
     (with `throw=False`); `jax.grad` of a `find_gait` output gives the same numbers.
+    Two compiled programs: `find_gait`'s, then the derivatives at its gait (no
+    Newton). A `Gait` guess that is already this walker's gait (its stride returns
+    it to within `tol`) skips the first.
 
     **Arguments:** `model`; `output`, one of [`OUTPUTS`][jaxwalk.OUTPUTS] (`"speed"`,
     `"slope_speed"`, `"step_time"`, `"step_length"`, `"froude"`,
@@ -188,13 +235,24 @@ def sensitivity(
     def solve(m, x, p, plan):
         return solve_gait(m, x, replace(opts, period=p), plan), None
 
-    gait, _ = solve_with_strategy(model, x0, opts, strategy, solve)
-    if throw:
-        gait = raise_if_failed(gait)
-    at_gait = replace(opts, period=gait.period)
-    out = gait_derivatives(
-        model, gait.state, outputs, at_gait, as_plan("auto"), at_guess=True
-    )
+    def at(g):
+        return gait_derivatives(
+            model,
+            g.state,
+            outputs,
+            replace(opts, period=g.period),
+            as_plan("auto"),
+            at_guess=True,
+        )
+
+    out = _at_given_gait(model, guess, opts, at)
+    if out is None:
+        gait, _ = solve_with_strategy(model, x0, opts, strategy, solve)
+        if throw:
+            gait = raise_if_failed(gait)
+        out = at(gait)
+    else:
+        gait = out.gait
     # A gait that failed has a NaN state, so `out` is NaN too.
     return Sensitivity(
         output=output,

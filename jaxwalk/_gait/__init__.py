@@ -19,8 +19,16 @@ from ._attempts import (
     find_fixed_point,
     newton,
 )
-from ._implicit import GaitPoint, gait_point, multiplier_derivatives, spectral_radius
-from ._program import gait_at, solve_gait
+from ._implicit import (
+    GaitPoint,
+    JointDerivatives,
+    gait_point,
+    joint_derivatives,
+    multiplier_derivatives,
+    point_at,
+    spectral_radius,
+)
+from ._program import gait_at, gait_from_point, solve_gait
 from ._record import Gait
 from ._verify import ENERGY_RTOL, verify_gait
 
@@ -35,12 +43,16 @@ __all__ = [
     "FixedPoint",
     "Gait",
     "GaitPoint",
+    "JointDerivatives",
     "Retry",
     "find_fixed_point",
     "gait_at",
+    "gait_from_point",
     "gait_point",
+    "joint_derivatives",
     "multiplier_derivatives",
     "newton",
+    "point_at",
     "solve_gait",
     "spectral_radius",
     "verify_gait",

@@ -20,7 +20,15 @@ from .._stride import (
 )
 from ._attempts import Attempt, FixedPoint, find_fixed_point
 
-__all__ = ["GaitPoint", "gait_point", "multiplier_derivatives", "spectral_radius"]
+__all__ = [
+    "GaitPoint",
+    "JointDerivatives",
+    "gait_point",
+    "joint_derivatives",
+    "multiplier_derivatives",
+    "point_at",
+    "spectral_radius",
+]
 
 
 class GaitPoint(eqx.Module):
@@ -73,16 +81,29 @@ def gait_point(model, x0, plan, *, opts, at_guess=False) -> GaitPoint:
     return GaitPoint(x=solve.attempt.x, values=values, solve=solve)
 
 
-@gait_point.def_jvp
-def _gait_point_jvp(primals, tangents, *, opts, at_guess=False):
-    model, x0, plan = primals
-    t_model = tangents[0]
-    if at_guess:
-        # The joint Jacobian below holds everything the evaluation at `x0` gives.
-        x = x0
-    else:
-        found = find_fixed_point(model, x0, opts, plan)
-        x = found.attempt.x
+class JointDerivatives(eqx.Module):
+    """The stride at `x` and its derivatives over `(x, every field)`: `px`
+    `∂P^k/∂x` `(3, 3)`, `pp` `∂P^k/∂p` `(3, n_fields)`, `vx`, `vp` the same of the
+    `FIRST_ORDER` outputs `(5, ...)`, the image `xk` and the stride's `records`."""
+
+    px: Float[Array, "3 3"]
+    pp: Float[Array, "3 n"]
+    vx: Float[Array, "5 3"]
+    vp: Float[Array, "5 n"]
+    xk: Float[Array, " 3"]
+    records: eqx.Module
+
+    def fixed_point(self, dp):
+        """`(ẋ*, v̇)` along the field tangent `dp` (`(n_fields, ...)`): the implicit
+        function theorem, `(I - P_x) ẋ = P_p ṗ`, `v̇ = v_x ẋ + v_p ṗ`."""
+        n = self.px.shape[0]
+        dx = jnp.linalg.solve(jnp.eye(n) - self.px, self.pp @ dp)
+        return dx, self.vx @ dx + self.vp @ dp
+
+
+def joint_derivatives(model, x, opts) -> JointDerivatives:
+    """One forward pass of the stride and its outputs over `(x, every field)` at
+    `x` (3 + n_fields tangents, `flatten_fields` order)."""
     period, integrator = opts.period, opts.integrator
     flat, rebuild = flatten_fields(model)
     n = x.shape[0]
@@ -95,21 +116,44 @@ def _gait_point_jvp(primals, tangents, *, opts, at_guess=False):
     (jp, jv), (xk, records) = jax.jacfwd(joint, has_aux=True)(
         jnp.concatenate([x, flat])
     )
-    px, pp = jp[:, :n], jp[:, n:]
+    return JointDerivatives(
+        px=jp[:, :n], pp=jp[:, n:], vx=jv[:, :n], vp=jv[:, n:], xk=xk, records=records
+    )
+
+
+def point_at(model, x, joint) -> GaitPoint:
+    """The `GaitPoint` of a verified gait state `x` from its `JointDerivatives`
+    (no Newton: `x` taken as the fixed point, as `at_guess`)."""
+    solve = _at_guess(x, joint.px, joint.xk, joint.records)
+    return GaitPoint(x=x, values=output_values(model, joint.records), solve=solve)
+
+
+@gait_point.def_jvp
+def _gait_point_jvp(primals, tangents, *, opts, at_guess=False):
+    model, x0, plan = primals
+    t_model = tangents[0]
     if at_guess:
-        solve = _at_guess(x, px, xk, records)
+        # The joint Jacobian below holds everything the evaluation at `x0` gives.
+        x = x0
+    else:
+        found = find_fixed_point(model, x0, opts, plan)
+        x = found.attempt.x
+    joint = joint_derivatives(model, x, opts)
+    if at_guess:
+        primal = point_at(model, x, joint)
     else:
         # The stride at `x` as the joint pass evaluated it.
         solve = eqx.tree_at(
             lambda f: (f.attempt.jacobian, f.attempt.image, f.attempt.records),
             found,
-            (px, xk, records),
+            (joint.px, joint.xk, joint.records),
         )
-    dp = flat_tangent(model, t_model)
-    dx = jnp.linalg.solve(jnp.eye(n) - px, pp @ dp)
-    dv = jv[:, :n] @ dx + jv[:, n:] @ dp
-    primal = GaitPoint(x=x, values=output_values(model, records), solve=solve)
-    tangent = GaitPoint(x=dx, values=dv, solve=jtu.tree_map(lambda _: None, solve))
+        values = output_values(model, joint.records)
+        primal = GaitPoint(x=x, values=values, solve=solve)
+    dx, dv = joint.fixed_point(flat_tangent(model, t_model))
+    tangent = GaitPoint(
+        x=dx, values=dv, solve=jtu.tree_map(lambda _: None, primal.solve)
+    )
     return primal, tangent
 
 

@@ -16,7 +16,7 @@ from ._implicit import gait_point, radius_of, spectral_radius
 from ._record import Gait
 from ._verify import verify_gait
 
-__all__ = ["gait_at", "solve_gait"]
+__all__ = ["gait_at", "gait_from_point", "solve_gait"]
 
 
 def gait_at(
@@ -42,6 +42,11 @@ def gait_at(
     point = gait_point(
         model, x0, jnp.asarray(as_plan(strategy)), opts=opts, at_guess=at_guess
     )
+    return gait_from_point(model, point, opts, radius_tangent=radius_tangent)
+
+
+def gait_from_point(model, point, opts, *, radius_tangent=True) -> Gait:
+    """The verified `Gait` of a `GaitPoint` (`gait_at`; traceable)."""
     x, solve = point.x, point.solve
     jac, records = solve.attempt.jacobian, solve.attempt.records
     period, tol, integrator = opts.period, opts.tol, opts.integrator
