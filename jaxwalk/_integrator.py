@@ -79,9 +79,9 @@ class Integrator(eqx.Module):
       each impact (the saltation matrix), i.e. the exact derivative of the
       continuous flow, to the integration tolerance. `"solver"`: forward-mode
       autodiff through the adaptive, event-located solve, i.e. the derivative of
-      its discretisation. The two agree to about the tolerance (tests/
-      test_variational.py); the variational program compiles in a fraction of the
-      time.
+      its discretisation. The two agree to about the tolerance
+      (`tests/test_variational.py`). Second derivatives take the solver route
+      (`twice_differentiable`).
 
     `rtol`, `atol`, `time_bound`, `event_tol` and `max_contact_angle` are stored as
     float64 NumPy scalars: they are arguments of the compiled programs, so changing
