@@ -302,6 +302,28 @@ def _phase_result(model, phase, sol):
     )
 
 
+def _diffeqsolve(model, phase, n, opts, field, y0, height, controller, *, dense):
+    """`(solver, solution)`: the phase's diffrax solve of `field` from `y0` (its
+    state of `n` coordinates and their rates first) to its event, the solver
+    tracking the swing foot's lowest point by `height`."""
+    solver = _LowestPoint(opts.solver, height, lift_off=phase == 0)
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(field),
+        solver,
+        0.0,
+        opts.time_bound * model.time_scale(),
+        None,
+        y0,
+        stepsize_controller=controller,
+        event=_phase_event(model, phase, n, opts),
+        saveat=diffrax.SaveAt(t1=True, dense=dense, solver_state=True),
+        adjoint=diffrax.ForwardMode(),
+        max_steps=opts.max_steps,
+        throw=False,
+    )
+    return solver, sol
+
+
 def _integrate_phase(model, phase, q, qd, opts, arc, *, dense) -> _PhaseEnd:
     """One continuous phase to its event, integrated as it stands (`_PhaseEnd`; the
     swing foot's lowest point is that of the arc `± arc` = `(cos, sin)`,
@@ -311,20 +333,16 @@ def _integrate_phase(model, phase, q, qd, opts, arc, *, dense) -> _PhaseEnd:
     def height(y):
         return _swing_foot(model, phase, y[:n], y[n:], *arc)
 
-    solver = _LowestPoint(opts.solver, height, lift_off=phase == 0)
-    sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(_vector_field(model, phase, n)),
-        solver,
-        0.0,
-        opts.time_bound * model.time_scale(),
-        None,
+    solver, sol = _diffeqsolve(
+        model,
+        phase,
+        n,
+        opts,
+        _vector_field(model, phase, n),
         jnp.concatenate([q, qd]),
-        stepsize_controller=opts.controller(),
-        event=_phase_event(model, phase, n, opts),
-        saveat=diffrax.SaveAt(t1=True, dense=dense, solver_state=True),
-        adjoint=diffrax.ForwardMode(),
-        max_steps=opts.max_steps,
-        throw=False,
+        height,
+        opts.controller(),
+        dense=dense,
     )
     y = sol.ys[-1]
     lowest = solver.close(sol.solver_state, sol.ts[-1], y)
@@ -408,20 +426,8 @@ def _flow_jvp(primals, tangents, *, phase):
         controller = eqx.tree_at(
             lambda c: c.norm, controller, _state_norm(controller.norm)
         )
-    solver = _LowestPoint(opts.solver, height, lift_off=phase == 0)
-    sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(augmented),
-        solver,
-        0.0,
-        opts.time_bound * model.time_scale(),
-        None,
-        (y0, ydot0),
-        stepsize_controller=controller,
-        event=_phase_event(model, phase, n, opts),
-        saveat=diffrax.SaveAt(t1=True, solver_state=True),
-        adjoint=diffrax.ForwardMode(),
-        max_steps=opts.max_steps,
-        throw=False,
+    solver, sol = _diffeqsolve(
+        model, phase, n, opts, augmented, (y0, ydot0), height, controller, dense=False
     )
     t_end = sol.ts[-1]
     y, ydot = sol.ys[0][-1], sol.ys[1][-1]
