@@ -1,7 +1,7 @@
 """Finding gaits: `find_gait` and its strategies.
 
 Inside the compiled gait program (`find_fixed_point`, traceable, per point
-under `vmap`): Newton from the guess, the retries from the guess (`RETRIES`),
+under `vmap`): Newton from the guess, the retries (`RETRIES`, `STALLED_RETRIES`),
 then the homotopy from the class's anchor walker. On the host, when those end in
 no verified gait, the walk fallback (`solve_with_strategy`):
 

@@ -98,7 +98,8 @@ class DampedNewton(optx.AbstractRootFinder):
     - `initial_radius`: the first trust radius, relative to `1 + |y0|` (2-norm).
       The default 100 lets plain Newton run unhindered where it converges.
     - `min_radius`: give up (`RESULTS.nonlinear_divergence`) when the region has
-      shrunk below this (relative to `1 + |y|`).
+      shrunk below this (relative to `1 + |y|`), or at once when the Jacobian at
+      `y0` is not finite.
     - `scaled`: measure steps in MINPACK's variable scaling (`hybrj`'s mode 1):
       `|D p|`, `D` the largest column norms of the accepted Jacobians so far, so the
       region is an ellipsoid stretched along the coordinates the residual is least
@@ -196,7 +197,10 @@ class DampedNewton(optx.AbstractRootFinder):
         # rejected trial from a point whose Newton step is below 100 tolerances
         # ends the solve there (the caller's verification has the final word).
         converged = (accept & finite & (size < 1)) | (~accept & (size < _NOISE))
-        stalled = radius < self.min_radius * (1.0 + jnp.sqrt(_sq(diag * y_acc)))
+        # A start whose Jacobian is not finite gives no step at all.
+        stalled = (radius < self.min_radius * (1.0 + jnp.sqrt(_sq(diag * y_acc)))) | (
+            state.first & ~finite
+        )
         result = optx.RESULTS.where(
             stalled & ~converged, optx.RESULTS.nonlinear_divergence, state.result
         )

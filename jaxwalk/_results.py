@@ -58,6 +58,13 @@ class RESULTS(diffrax.RESULTS):  # pyright: ignore[reportGeneralTypeIssues]
         "another guess (e.g. from `jaxwalk.simulate`), a nearby parameter value, or "
         "continuation."
     )
+    nonfinite_derivative = (
+        "The stride map's derivative is not finite at this point: an event met "
+        "tangentially (a grazing knee or heel strike) or a model expression with no "
+        "derivative there (e.g. sqrt or a norm at exactly 0). The multipliers and "
+        "gradients do not exist, and Newton cannot step from it. Move a parameter "
+        "or the guess slightly, or rewrite the model's expression smoothly."
+    )
     shorter_period = (
         "A period-k gait was requested but the solution repeats with a shorter period."
     )

@@ -16,6 +16,7 @@ from ._config import entry_point
 from ._find import is_traced, solve_with_strategy
 from ._gait import (
     Gait,
+    fail_where,
     gait_at,
     gait_from_point,
     joint_derivatives,
@@ -26,6 +27,7 @@ from ._integrator import Integrator
 from ._misc import nan_where
 from ._models import AbstractWalker
 from ._outputs import FIRST_ORDER, GAIT, SENSITIVE, derivative_unit
+from ._results import RESULTS
 from ._simulate import Simulation
 from ._strategies import Strategy, as_plan
 from ._stride import flatten_fields
@@ -143,8 +145,13 @@ def gait_derivatives(
             return values, (values, gait)
 
         grads, (values, gait) = jax.jacfwd(f, has_aux=True)(model)
-    # NaN where there is no gait (never a number with a failure code), and the
-    # elasticities, here rather than as eager operations after the call.
+    # Gradients that do not exist fail the gait with the reason; NaN where there
+    # is no gait (never a number with a failure code), and the elasticities, here
+    # rather than as eager operations after the call.
+    finite = jnp.all(
+        jnp.stack([jnp.all(jnp.isfinite(g)) for g in jtu.tree_leaves(grads)])
+    )
+    gait = fail_where(gait, ~finite, RESULTS.nonfinite_derivative)
     grads, values = nan_where(gait.ok, (grads, values))
     elasticities = {
         o: jtu.tree_map(lambda g, p, v=values[o]: g * p / v, grads[o], model)

@@ -54,7 +54,8 @@ class Strategy(eqx.Module):
     - `newton`, `retries`, `homotopy`: the compiled gait program's attempts, run
       in that order until one verifies: Newton from the guess; the retries after
       it converged to a root that is not a gait (deflated Newton,
-      `_gait.RETRIES`); the homotopy from the class's anchor walker.
+      `_gait.RETRIES`) or did not converge (`_gait.STALLED_RETRIES`); the
+      homotopy from the class's anchor walker.
     - `walk`: the host-level walk fallback follows when those find no verified
       gait (concrete calls only; `sweep` runs it batched).
     """

@@ -58,15 +58,19 @@ _FAILED_RESIDUAL = 1e6
 
 @jax.custom_jvp
 def finite_residual(r):
-    """`r` where finite, else a large finite stand-in with zero derivative."""
+    """`r` where finite, else a large finite stand-in with zero derivative.
+
+    Where `r` is finite its tangent passes unchanged, non-finite too: a stride
+    whose derivative does not exist (a grazing event) must not look smooth to
+    Newton, which rejects such a point, nor give finite multipliers
+    (`RESULTS.nonfinite_derivative`)."""
     return jnp.where(jnp.isfinite(r), r, _FAILED_RESIDUAL)
 
 
 @finite_residual.defjvp
 def _finite_jvp(primals, tangents):
     (r,), (t,) = primals, tangents
-    ok = jnp.isfinite(r) & jnp.isfinite(t)
-    return finite_residual(r), jnp.where(ok, t, 0.0)
+    return finite_residual(r), jnp.where(jnp.isfinite(r), t, 0.0)
 
 
 #: Step outcomes after which the step did end in a heel strike (its section is a

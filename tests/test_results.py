@@ -143,3 +143,58 @@ def test_standing_walker_and_absurd_start_give_their_codes(gbt):
     assert bool((w.result == jw.RESULTS.nonphysical_state)[1])
     assert w.kind() == ["no step completed (see result)"] * 2
     assert np.isnan(np.asarray(w.mean_speed)).all()
+
+
+class _KinkedRelease(jw.SimplestWalker):
+    """Garcia's walker whose step starts through `|w|` written as `sqrt(w²)` at
+    `w = 0` exactly (`w` the swing leg's rate less itself): the same stride map as
+    the plain walker, whose derivative JAX cannot take there (`0/0`). Every stride
+    passes through it, so every stride derivative has non-finite entries, the
+    gait included."""
+
+    def enter(self, phase, q, qd):
+        if phase == 0:
+            w = qd[1] - qd[1]
+            qd = qd.at[1].add(jnp.sqrt(w * w))
+        return q, qd
+
+
+def test_a_gait_without_a_finite_derivative_says_so(garcia_gait):
+    """At a gait whose stride derivative is not finite, the multipliers and the
+    gradients do not exist: a result code says why and every number is NaN,
+    whichever way the gait is reached (Newton from it, or the derivative program
+    at a given gait). `finite_residual` once zeroed such tangents and the
+    derivative program returned NaN gradients with `successful`."""
+    kinked = _KinkedRelease(0.009)
+    # The same stride map: the step from the plain walker's gait returns to it.
+    sim = jw.simulate(kinked, garcia_gait.state, steps=1, samples=2)
+    assert sim.result == R.successful
+    np.testing.assert_allclose(sim.final_state, garcia_gait.state, rtol=0, atol=1e-9)
+    g = jw.find_gait(kinked, garcia_gait.state, strategy="newton", throw=False)
+    assert g.result == R.nonfinite_derivative, R[g.result]
+    assert np.all(np.isnan(g.multipliers)) and np.isnan(g.speed) and not g.stable
+    s = jw.sensitivity(kinked, guess=garcia_gait, throw=False)
+    assert s.gait.result == R.nonfinite_derivative, R[s.gait.result]
+    assert np.isnan(s.value) and np.isnan(s.gradient.slope)
+    with pytest.raises(RuntimeError, match="derivative is not finite"):
+        jw.find_gait(kinked, garcia_gait.state, strategy="newton")
+
+
+def test_newton_stops_at_a_start_without_a_finite_jacobian():
+    """DampedNewton takes no step from a start whose Jacobian is not finite (it
+    has no direction), and a non-finite tangent of a finite residual reaches it
+    (`finite_residual` passes it on; a non-finite residual's stand-in has none)."""
+    from jaxwalk._stride import finite_residual
+
+    def fn(y, args):
+        zero = y[0] - y[0]
+        return finite_residual(y - 1.0 + jnp.sqrt(zero * zero)), None
+
+    sol = optx.root_find(
+        fn, jw.DampedNewton(1e-10, 1e-10), jnp.zeros(2), has_aux=True, throw=False
+    )
+    assert sol.stats["num_steps"] == 1
+    assert sol.result == optx.RESULTS.nonlinear_divergence
+    assert not np.all(np.isfinite(sol.stats["jacobian"]))
+    t = jax.jvp(finite_residual, (jnp.array([jnp.inf, 1.0]),), (jnp.ones(2),))[1]
+    np.testing.assert_array_equal(t, [0.0, 1.0])

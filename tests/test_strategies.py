@@ -179,7 +179,67 @@ RETRIED = {
         [0.7155425310013754, -2.5694244147502925, 0.05651645922300857],
         jw.Found.BESIDE_ROOT,
     ),
+    # Seed 1, draw 150: the retries up to the ones beside the root fail; p = 2 in
+    # a small region again, restarted in the default one, reaches SciPy's gait.
+    "s1-150": (
+        dict(
+            thigh_mass=6.907384099597149,
+            thigh_length=0.44605535520287964,
+            thigh_com=0.13602969466845913,
+            thigh_inertia=0.07981688832845123,
+            shank_mass=2.047204329857266,
+            shank_length=0.2502126177537207,
+            shank_com=0.12311136978660196,
+            shank_inertia=0.01914079190523909,
+            hip_mass=2.2994908809446035,
+            foot_radius=0.3799329791387753,
+            slope=0.22866578600351586,
+        ),
+        [0.8731578149400833, -2.646173525012722, 1.7120193885199175],
+        [1.1278368200253734, -4.077129689843183, 1.1687677005772774],
+        jw.Found.DEFLATED,
+    ),
+    # Seed 3, draw 88: Newton from the guess does not converge; in the small
+    # scaled region it converges to a root that is not a gait, and deflated Newton
+    # from the guess away from that root reaches SciPy's gait.
+    "s3-88": (
+        dict(
+            thigh_mass=5.646410674803618,
+            thigh_length=0.4139543019552939,
+            thigh_com=0.25120411289180955,
+            thigh_inertia=0.12474969180470835,
+            shank_mass=1.8396205117497004,
+            shank_length=0.258424453765739,
+            shank_com=0.14453200701789096,
+            shank_inertia=0.022321736556545704,
+            hip_mass=2.2613367397906665,
+            foot_radius=0.3711290451652423,
+            slope=0.12788283532839165,
+        ),
+        [0.5329385556993996, -1.9500655903527018, 0.7053347371707864],
+        [1.007032393433089, -3.590015143575518, 0.08275229884031832],
+        jw.Found.DEFLATED,
+    ),
 }
+
+#: Seed 2, draw 401: every deflated retry fails; plain Newton from the guess in a
+#: small scaled region reaches a gait (SciPy's hybr converged to a root that is
+#: not one, from which jaxwalk's retries reach the same gait).
+SECOND_GAIT = dict(
+    thigh_mass=8.01529207095387,
+    thigh_length=0.44918930479869246,
+    thigh_com=0.20443987838298,
+    thigh_inertia=0.09192827806199041,
+    shank_mass=2.3912315073958132,
+    shank_length=0.2494315181452256,
+    shank_com=0.1745193370729413,
+    shank_inertia=0.02338245968018054,
+    hip_mass=3.9536354140076186,
+    foot_radius=0.35647675723902067,
+    slope=0.21633709165202816,
+)
+SECOND_GAIT_START = [0.7485465088527512, -2.428912617245108, 1.7062753184911639]
+SECOND_GAIT_SCIPY = [1.2736834406275543, -3.3952583128249176, 1.4501902773386963]
 
 
 @pytest.mark.parametrize("draw", list(RETRIED))
@@ -189,6 +249,23 @@ def test_retries_from_the_guess_reach_scipys_gait(draw):
     g = jw.find_gait(model, np.array(start))
     assert g.strategy == code, jw.STRATEGY_NAMES[int(g.strategy)]
     np.testing.assert_allclose(g.state, scipy_state, atol=1e-7)
+
+
+def test_the_last_retry_keeps_to_a_gait_near_the_guess():
+    model = jw.KneedWalker(**SECOND_GAIT)
+    g = jw.find_gait(model, np.array(SECOND_GAIT_START))
+    assert g.strategy == jw.Found.CAUTIOUS, jw.STRATEGY_NAMES[int(g.strategy)]
+    # The released walker's stride returns the state.
+    again = jw.simulate(model, g.state, steps=1, samples=2)
+    np.testing.assert_allclose(again.final_state, g.state, atol=1e-9)
+    # SciPy's root is not a gait (the swing foot under the ground at knee lock);
+    # the retries from it reach the same gait.
+    root = jw.find_gait(
+        model, np.array(SECOND_GAIT_SCIPY), strategy="newton", throw=False
+    )
+    assert root.result == jw.RESULTS.foot_below_ground_at_knee_lock
+    from_root = jw.find_gait(model, np.array(SECOND_GAIT_SCIPY))
+    np.testing.assert_allclose(from_root.state, g.state, atol=1e-7)
 
 
 def test_homotopy_rescues_a_walker_newton_cannot_reach(gbt):

@@ -12,6 +12,7 @@ from ._attempts import (
     HOMOTOPY_STAGES,
     NO_DEFLATION,
     RETRIES,
+    STALLED_RETRIES,
     Attempt,
     Deflation,
     FixedPoint,
@@ -28,7 +29,7 @@ from ._implicit import (
     point_at,
     spectral_radius,
 )
-from ._program import gait_at, gait_from_point, solve_gait
+from ._program import fail_where, gait_at, gait_from_point, solve_gait
 from ._record import Gait
 from ._verify import ENERGY_RTOL, verify_gait
 
@@ -38,6 +39,7 @@ __all__ = [
     "HOMOTOPY_STAGES",
     "NO_DEFLATION",
     "RETRIES",
+    "STALLED_RETRIES",
     "Attempt",
     "Deflation",
     "FixedPoint",
@@ -47,6 +49,7 @@ __all__ = [
     "Retry",
     "find_fixed_point",
     "gait_at",
+    "fail_where",
     "gait_from_point",
     "gait_point",
     "joint_derivatives",

@@ -22,6 +22,7 @@ __all__ = [
     "HOMOTOPY_STAGES",
     "NO_DEFLATION",
     "RETRIES",
+    "STALLED_RETRIES",
     "Attempt",
     "Deflation",
     "FixedPoint",
@@ -32,8 +33,8 @@ __all__ = [
 
 
 class Retry(eqx.Module):
-    """One retry after Newton converged to a non-gait (`RETRIES`): from the guess,
-    the previous attempt's end, or beside that root."""
+    """One retry after Newton from the guess failed (`RETRIES`, `STALLED_RETRIES`):
+    from the guess, the previous attempt's end, or beside the root it converged to."""
 
     #: Deflation power `p` (0: none).
     power: float = 0.0
@@ -67,8 +68,11 @@ class Retry(eqx.Module):
 #: restart from its end; then p = 2 from just beside the root, below it in q1 and
 #: in q̇1 (the repelled solve then sets off from the root itself, on that side;
 #: rejecting non-physical strides instead keeps the solve stuck at the boundary of
-#: the physical region). Each retry reaches gaits on `benchmarks/find_rate.py`'s
-#: walkers that the ones before it miss (docs/reliability.md).
+#: the physical region); then p = 2 in a small region once more, restarted in the
+#: default one; last, plain Newton from the guess in a small scaled region (it
+#: keeps to the gait nearest the guess where the full step jumps past it). Each
+#: retry reaches gaits on `benchmarks/find_rate.py`'s tuning walkers that the ones
+#: before it miss (docs/reliability.md).
 RETRIES = (
     Retry(power=2.0),
     Retry(power=1.0),
@@ -80,6 +84,20 @@ RETRIES = (
     Retry(chained=True),
     Retry(power=2.0, beside=-1),
     Retry(power=2.0, beside=-2),
+    Retry(power=2.0, radius=0.1),
+    Retry(chained=True),
+    Retry(radius=0.1, scaled=True),
+)
+#: When Newton from the guess does not converge (it stalls, or runs out of
+#: iterations), there is no root to deflate: these attempts follow instead. Plain
+#: Newton in a small trust region in MINPACK's variable scaling from the guess (a
+#: full Newton step from a poor start overshoots into strides that break a check;
+#: the scaled region keeps each step to what the residual's least sensitive
+#: coordinate allows), then a plain restart from its end. One that converges to a
+#: root that is not a gait hands that root to the `RETRIES`.
+STALLED_RETRIES = (
+    Retry(radius=0.1, scaled=True),
+    Retry(chained=True),
 )
 #: How far beside its root a retry starts (relative; `RETRIES`): well outside the
 #: root's noise (~1e-10), close enough that the deflated solve starts on its side.
@@ -232,7 +250,9 @@ def find_fixed_point(model, x0, opts, plan="auto") -> FixedPoint:
 
     Attempt 0 is Newton from `x0`. If it converges to a point that is not a
     verified gait, the `RETRIES` run (deflated away from that point, restarted,
-    in a small trust region). If none verifies and the model has an anchor
+    in a small trust region); if it does not converge, the `STALLED_RETRIES` run
+    (and the `RETRIES` from the first root one of them converges to).
+    If none verifies and the model has an anchor
     (`AbstractWalker.anchor`: a walker of its class with a known period-1 gait),
     the homotopy runs: stage `k = 0 .. HOMOTOPY_STAGES` solves the walker
     `anchor + k/K (model - anchor)` from the previous stage's state, and stops at
@@ -253,17 +273,20 @@ def find_fixed_point(model, x0, opts, plan="auto") -> FixedPoint:
     # Without the homotopy's anchor, "homotopy" alone is Newton from the guess.
     direct = plan[0] | ~homotopy
     n_retry = len(RETRIES)
-    # Per attempt index 0 .. n_retry (0: the first attempt; beyond: the homotopy).
-    table = (Retry(), *RETRIES)  # attempt 0 (plain Newton), then the retries
+    # Per attempt index: 0 the first attempt, 1 .. n_retry the retries after a
+    # converged attempt 0, then the retries after a stalled one, then the homotopy.
+    table = (Retry(), *RETRIES, *STALLED_RETRIES)
+    s0 = 1 + n_retry  # attempt index of the first retry after a stalled attempt 0
+    n_table = len(table)
 
     def column(name):
         return jnp.asarray([getattr(r, name) for r in table])
 
     power, chained, radius = column("power"), column("chained"), column("radius")
     scaled, beside = column("scaled"), column("beside")
-    found_by = jnp.asarray([Found.GUESS] + [r.found for r in RETRIES])
-    h0 = 1 + n_retry  # attempt index of the homotopy's first stage
-    last = h0 + HOMOTOPY_STAGES if has_anchor else n_retry
+    found_by = jnp.asarray([Found.GUESS] + [r.found for r in table[1:]])
+    h0 = n_table  # attempt index of the homotopy's first stage
+    last = h0 + HOMOTOPY_STAGES if has_anchor else n_table - 1
     first = jnp.where(direct, 0, h0)
     if has_anchor:
         anchor_model, anchor_x = anchor
@@ -275,7 +298,7 @@ def find_fixed_point(model, x0, opts, plan="auto") -> FixedPoint:
     def attempt(i, start, root):
         s = jnp.clip((i - h0) / HOMOTOPY_STAGES, 0.0, 1.0)
         m = _where(i < h0, model, _lerp(anchor_model, model, s))
-        j = jnp.minimum(i, n_retry)
+        j = jnp.minimum(i, n_table - 1)
         deflate = Deflation(root, power[j], (i < h0) & (power[j] > 0))
         r = jnp.where(i < h0, radius[j], radius[0])
         d = (i < h0) & scaled[j]
@@ -293,7 +316,7 @@ def find_fixed_point(model, x0, opts, plan="auto") -> FixedPoint:
 
     def body(c):
         i, root = c.index, c.root
-        j = jnp.minimum(i, n_retry)
+        j = jnp.minimum(i, n_table - 1)
         kick = jnp.where(
             jnp.arange(x0.shape[0]) == jnp.abs(beside[j]) - 1,
             jnp.sign(beside[j]) * BESIDE * (1.0 + jnp.abs(root)),
@@ -312,9 +335,17 @@ def find_fixed_point(model, x0, opts, plan="auto") -> FixedPoint:
         # the loop): one carried copy, one select per leaf.
         kept = _where(ok | (i == first), out, c.kept)
         found = jnp.where(in_homotopy, Found.HOMOTOPY, found_by[j])
-        # Retry only from a root Newton converged to: otherwise on to the homotopy.
-        root = jnp.where(i == 0, out.x, root)
-        nxt = jnp.where(i == 0, jnp.where(converged & retries, 1, h0), i + 1)
+        # After attempt 0 the retries for a root it converged to, or those for a
+        # stall, which hand the first root they converge to to the former; the
+        # end of either sequence goes on to the homotopy.
+        stalled = (i >= s0) & (i < h0)
+        new_root = (i == 0) | (stalled & converged)
+        root = jnp.where(new_root, out.x, root)
+        nxt = jnp.where(
+            i == 0,
+            jnp.where(retries, jnp.where(converged, 1, s0), h0),
+            jnp.where(stalled & converged & ~ok, 1, jnp.where(i == s0 - 1, h0, i + 1)),
+        )
         # A homotopy stage that does not converge ends it.
         stop = (
             ok | (in_homotopy & ~converged) | (nxt > last) | ((nxt >= h0) & ~homotopy)

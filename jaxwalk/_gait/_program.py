@@ -16,7 +16,7 @@ from ._implicit import gait_point, radius_of, spectral_radius
 from ._record import Gait
 from ._verify import verify_gait
 
-__all__ = ["gait_at", "gait_from_point", "solve_gait"]
+__all__ = ["fail_where", "gait_at", "gait_from_point", "solve_gait"]
 
 
 def gait_at(
@@ -64,6 +64,11 @@ def gait_from_point(model, point, opts, *, radius_tangent=True) -> Gait:
         RESULTS.not_converged,
         result,
     )
+    # A stride that ends (a finite residual) with a derivative that is not finite
+    # has no multipliers: say so before Newton's failure (Newton stops at such a
+    # start) ...
+    no_derivative = jnp.isfinite(residual) & ~jnp.all(jnp.isfinite(jac))
+    result = RESULTS.where(no_derivative, RESULTS.nonfinite_derivative, result)
     # ... and a broken parameter rule before anything else.
     result = RESULTS.where(rules_ok(model), result, RESULTS.invalid_parameters)
     good = result == RESULTS.successful
@@ -92,6 +97,32 @@ def gait_from_point(model, point, opts, *, radius_tangent=True) -> Gait:
         energy_error=energy_error,
         steps=records,
         result=result,
+    )
+
+
+#: The fields of a `Gait` that read NaN without a verified gait.
+_MASKED = (
+    *FIRST_ORDER,
+    "state",
+    "multipliers",
+    "spectral_radius",
+    "foot_arc",
+    "min_hip_height",
+    "swing_clearance",
+    "swing_clearance_time",
+)
+
+
+def fail_where(gait, bad, code) -> Gait:
+    """`gait` with `result` `code` and its numbers NaN where `bad` (a verified
+    gait whose derivatives turned out not to exist, say)."""
+    bad = jnp.asarray(bad) & gait.ok
+    masked = nan_where(~bad, [getattr(gait, n) for n in _MASKED])
+    gait = eqx.tree_at(lambda g: [getattr(g, n) for n in _MASKED], gait, masked)
+    return eqx.tree_at(
+        lambda g: (g.stable, g.result),
+        gait,
+        (gait.stable & ~bad, RESULTS.where(bad, code, gait.result)),
     )
 
 

@@ -94,7 +94,7 @@ class CompassWalker(AbstractStiffLegWalker):
     @classmethod
     def anchor(cls):
         # The default (Bhounsule's) walker's stable gait (find_gait, tol 1e-10).
-        return CompassWalker(), (0.1894382834, -0.2390109878, -0.1876139812)
+        return cls(), (0.1894382834, -0.2390109878, -0.1876139812)
 
     def leg_scaling(self, s):
         return segment_changes(self, "leg", self.leg_length * s)

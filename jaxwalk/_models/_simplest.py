@@ -84,7 +84,7 @@ class SimplestWalker(AbstractStiffLegWalker):
     @classmethod
     def anchor(cls):
         # Garcia et al.'s (1998) long-period gait at γ = 0.009 (find_gait, 1e-10).
-        return SimplestWalker(0.009), (0.2003109004, -0.1998324729, -0.184009473)
+        return cls(0.009), (0.2003109004, -0.1998324729, -0.184009473)
 
     def validation_errors(self):
         s = self.slope
