@@ -41,6 +41,7 @@ class Found(enum.IntEnum):
     WALK = 4, "Newton from a walk of the released walker"
     WALK_PERIOD = 5, "the period-k attractor of a walk"
     BESIDE_ROOT = 6, "deflated Newton from beside the root Newton converged to"
+    SMALL_REGION = 7, "Newton from the guess in a small scaled trust region"
 
 
 #: `Gait.strategy` in words, indexed by its value (`Found`).

@@ -166,12 +166,10 @@ def test_a_gait_without_a_finite_derivative_says_so(garcia_gait):
     at a given gait). `finite_residual` once zeroed such tangents and the
     derivative program returned NaN gradients with `successful`."""
     kinked = _KinkedRelease(0.009)
-    # The same stride map: the step from the plain walker's gait returns to it.
-    sim = jw.simulate(kinked, garcia_gait.state, steps=1, samples=2)
-    assert sim.result == R.successful
-    np.testing.assert_allclose(sim.final_state, garcia_gait.state, rtol=0, atol=1e-9)
     g = jw.find_gait(kinked, garcia_gait.state, strategy="newton", throw=False)
     assert g.result == R.nonfinite_derivative, R[g.result]
+    # The same stride map: the stride from the plain walker's gait returns to it.
+    assert float(g.residual) < 1e-9
     assert np.all(np.isnan(g.multipliers)) and np.isnan(g.speed) and not g.stable
     s = jw.sensitivity(kinked, guess=garcia_gait, throw=False)
     assert s.gait.result == R.nonfinite_derivative, R[s.gait.result]

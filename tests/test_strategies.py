@@ -254,7 +254,7 @@ def test_retries_from_the_guess_reach_scipys_gait(draw):
 def test_the_last_retry_keeps_to_a_gait_near_the_guess():
     model = jw.KneedWalker(**SECOND_GAIT)
     g = jw.find_gait(model, np.array(SECOND_GAIT_START))
-    assert g.strategy == jw.Found.CAUTIOUS, jw.STRATEGY_NAMES[int(g.strategy)]
+    assert g.strategy == jw.Found.SMALL_REGION, jw.STRATEGY_NAMES[int(g.strategy)]
     # The released walker's stride returns the state.
     again = jw.simulate(model, g.state, steps=1, samples=2)
     np.testing.assert_allclose(again.final_state, g.state, atol=1e-9)

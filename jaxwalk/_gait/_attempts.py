@@ -53,6 +53,8 @@ class Retry(eqx.Module):
         """How a gait this retry reaches was found."""
         if self.beside != 0:
             return Found.BESIDE_ROOT
+        if self.power == 0 and not self.chained:
+            return Found.SMALL_REGION
         return Found.CAUTIOUS if self.radius < Retry().radius else Found.DEFLATED
 
 
@@ -284,7 +286,12 @@ def find_fixed_point(model, x0, opts, plan="auto") -> FixedPoint:
 
     power, chained, radius = column("power"), column("chained"), column("radius")
     scaled, beside = column("scaled"), column("beside")
-    found_by = jnp.asarray([Found.GUESS] + [r.found for r in table[1:]])
+    # A stalled retry's restart continues the small-region solve before it.
+    found_by = jnp.asarray(
+        [Found.GUESS]
+        + [r.found for r in RETRIES]
+        + [Found.SMALL_REGION for _ in STALLED_RETRIES]
+    )
     h0 = n_table  # attempt index of the homotopy's first stage
     last = h0 + HOMOTOPY_STAGES if has_anchor else n_table - 1
     first = jnp.where(direct, 0, h0)

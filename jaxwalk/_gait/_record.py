@@ -39,7 +39,8 @@ class Gait(eqx.Module):
       array; `jaxwalk.STRATEGY_NAMES[strategy]` in words): Newton from the guess
       (`GUESS`), deflated Newton away from a root that is not a gait
       (`DEFLATED`), the same in a small trust region (`CAUTIOUS`) or from just
-      beside that root (`BESIDE_ROOT`), the homotopy from the anchor walker
+      beside that root (`BESIDE_ROOT`), plain Newton from the guess in a small
+      scaled trust region (`SMALL_REGION`, after a stall), the homotopy from the anchor walker
       (`HOMOTOPY`), Newton from a walk of the released walker (`WALK`) or that
       walk's period-k attractor (`WALK_PERIOD`); see `find_gait`. `strides`:
       stride maps evaluated by the solve (each `P^k` with its Jacobian, and each
