@@ -196,3 +196,20 @@ def test_newton_stops_at_a_start_without_a_finite_jacobian():
     assert not np.all(np.isfinite(sol.stats["jacobian"]))
     t = jax.jvp(finite_residual, (jnp.array([jnp.inf, 1.0]),), (jnp.ones(2),))[1]
     np.testing.assert_array_equal(t, [0.0, 1.0])
+
+
+def test_fail_where_masks_a_gait_as_a_failure_does(garcia_gait):
+    """`sensitivity`'s check on its gradients fails a verified gait the way
+    `gait_from_point` masks a failure: the code, every number NaN, not stable;
+    the residual and energy error kept (they say how close the solve came)."""
+    from jaxwalk._gait import fail_where
+
+    kept = fail_where(garcia_gait, False, R.nonfinite_derivative)
+    assert kept.result == R.successful and float(kept.speed) == garcia_gait.speed
+    failed = fail_where(garcia_gait, True, R.nonfinite_derivative)
+    assert failed.result == R.nonfinite_derivative and not failed.stable
+    for name in ("speed", "step_time", "state", "multipliers", "foot_arc"):
+        assert np.all(np.isnan(np.asarray(getattr(failed, name)))), name
+    assert float(failed.residual) == float(garcia_gait.residual)
+    assert float(failed.energy_error) == float(garcia_gait.energy_error)
+    assert int(failed.strides) == int(garcia_gait.strides)

@@ -100,29 +100,21 @@ def gait_from_point(model, point, opts, *, radius_tangent=True) -> Gait:
     )
 
 
-#: The fields of a `Gait` that read NaN without a verified gait.
-_MASKED = (
-    *FIRST_ORDER,
-    "state",
-    "multipliers",
-    "spectral_radius",
-    "foot_arc",
-    "min_hip_height",
-    "swing_clearance",
-    "swing_clearance_time",
-)
-
-
 def fail_where(gait, bad, code) -> Gait:
     """`gait` with `result` `code` and its numbers NaN where `bad` (a verified
-    gait whose derivatives turned out not to exist, say)."""
+    gait whose derivatives turned out not to exist, say), as `gait_from_point`
+    masks a failure: all but the residual, the energy error and the steps."""
     bad = jnp.asarray(bad) & gait.ok
-    masked = nan_where(~bad, [getattr(gait, n) for n in _MASKED])
-    gait = eqx.tree_at(lambda g: [getattr(g, n) for n in _MASKED], gait, masked)
+    kept = (gait.residual, gait.energy_error, gait.steps)
+    masked = nan_where(~bad, gait)
+
+    def fields(g):
+        return (g.residual, g.energy_error, g.steps, g.stable, g.result)
+
     return eqx.tree_at(
-        lambda g: (g.stable, g.result),
-        gait,
-        (gait.stable & ~bad, RESULTS.where(bad, code, gait.result)),
+        fields,
+        masked,
+        (*kept, gait.stable & ~bad, RESULTS.where(bad, code, gait.result)),
     )
 
 
