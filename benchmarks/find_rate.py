@@ -81,6 +81,14 @@ def draw(rng, base):
         return model, start
 
 
+def draws(seed, n):
+    """The `n` walkers and starts of `seed`, in order (`draw`)."""
+    rng = np.random.default_rng(seed)
+    base = jw.presets.gb_female()
+    for _ in range(n):
+        yield draw(rng, base)
+
+
 def _seeds(text):
     try:
         return [int(s) for s in text.split(",") if s.strip()]
@@ -102,12 +110,9 @@ def record(seeds, n, folder):
     a comparison, and the time each walker takes without the SciPy side."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    base = jw.presets.gb_female()
     for seed in seeds:
-        rng = np.random.default_rng(seed)
         rows = []
-        for _ in range(n):
-            model, start = draw(rng, base)
+        for model, start in draws(seed, n):
             t0 = time.perf_counter()
             g = jw.find_gait(model, start, throw=False)
             g.speed.block_until_ready()
@@ -128,11 +133,8 @@ def _scipy_side(sb, seed, n, folder):
     path = Path(folder) / f"scipy-{seed}-{n}.json" if folder else None
     if path is not None and path.exists():
         return json.loads(path.read_text())
-    rng = np.random.default_rng(seed)
-    base = jw.presets.gb_female()
     rows = []
-    for _ in range(n):
-        model, start = draw(rng, base)
+    for model, start in draws(seed, n):
         params = sb.params_from_model(model)
         t0 = time.perf_counter()
         try:
@@ -151,16 +153,13 @@ def _scipy_side(sb, seed, n, folder):
 def run_seed(sb, seed, n, earlier, scipy_rows):
     """One seed's walkers through jaxwalk now, before and SciPy: a dict of counts,
     times, misses and false successes."""
-    rng = np.random.default_rng(seed)
-    base = jw.presets.gb_female()
     limit = jw.Integrator().max_contact_angle
     counts = collections.Counter()
     outcomes = collections.Counter()
     times = {"now": [], "before": [], "scipy": []}
     no_gait = {"now": [], "before": []}
     missed, false, arcs, miss_rows = [], [], [], []
-    for i in range(n):
-        model, start = draw(rng, base)
+    for i, (model, start) in enumerate(draws(seed, n)):
         t0 = time.perf_counter()
         now = jw.find_gait(model, start, throw=False)
         now.speed.block_until_ready()
