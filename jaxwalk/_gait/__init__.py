@@ -17,6 +17,7 @@ from ._attempts import (
     Deflation,
     FixedPoint,
     Retry,
+    StrideDerivatives,
     find_fixed_point,
     newton,
 )
@@ -29,7 +30,13 @@ from ._implicit import (
     point_at,
     spectral_radius,
 )
-from ._program import fail_where, gait_at, gait_from_point, solve_gait
+from ._program import (
+    fail_where,
+    gait_at,
+    gait_from_point,
+    solve_gait,
+    solve_gait_and_derivatives,
+)
 from ._record import Gait
 from ._verify import ENERGY_RTOL, verify_gait
 
@@ -47,6 +54,7 @@ __all__ = [
     "GaitPoint",
     "JointDerivatives",
     "Retry",
+    "StrideDerivatives",
     "fail_where",
     "find_fixed_point",
     "gait_at",
@@ -57,6 +65,7 @@ __all__ = [
     "newton",
     "point_at",
     "solve_gait",
+    "solve_gait_and_derivatives",
     "spectral_radius",
     "verify_gait",
 ]
