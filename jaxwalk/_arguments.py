@@ -94,10 +94,6 @@ class SolveOptions(eqx.Module):
     - `max_steps`: Newton iterations.
     - `integrator`: the continuous phases' `Integrator`.
     - `root_finder`: an optimistix root finder; `None` is `DampedNewton(tol, tol)`.
-    - `fields`: each Newton evaluation also takes the tangents of the walker's
-      fields, so the solve ends with the stride's derivatives over `(x, fields)`
-      at its point (`StrideDerivatives`): the gait program's, which `sensitivity`
-      shares with `find_gait`.
 
     `integrator`'s tolerances are arguments of the compiled programs; the rest is
     part of the program, as plain Python numbers (`prepare` builds it from an entry
@@ -113,7 +109,6 @@ class SolveOptions(eqx.Module):
     )
     integrator: Integrator
     root_finder: optx.AbstractRootFinder | None = eqx.field(static=True, default=None)
-    fields: bool = eqx.field(static=True, default=False)
 
     def __check_init__(self):
         check_integrator(self.integrator)

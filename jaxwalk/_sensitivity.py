@@ -22,7 +22,6 @@ from ._gait import (
     joint_derivatives,
     point_at,
     solve_gait,
-    solve_gait_and_derivatives,
 )
 from ._integrator import Integrator
 from ._misc import nan_where
@@ -146,14 +145,9 @@ def gait_derivatives(
             return values, (values, gait)
 
         grads, (values, gait) = jax.jacfwd(f, has_aux=True)(model)
-    return _derivatives(model, grads, values, gait, outputs)
-
-
-def _derivatives(model, grads, values, gait, outputs) -> Derivatives:
-    """The `Derivatives` of `gradients` and `values` at `gait`. Gradients that do
-    not exist fail the gait with the reason; NaN where there is no gait (never a
-    number with a failure code), and the elasticities, inside the program rather
-    than as eager operations after the call."""
+    # Gradients that do not exist fail the gait with the reason; NaN where there
+    # is no gait (never a number with a failure code), and the elasticities, here
+    # rather than as eager operations after the call.
     finite = jnp.all(
         jnp.stack([jnp.all(jnp.isfinite(g)) for g in jtu.tree_leaves(grads)])
     )
@@ -174,55 +168,12 @@ def _at_gait(model, x, outputs, opts):
     `jax.jacfwd` of `gait_at` computes, without its per-field machinery)."""
     joint = joint_derivatives(model, x, opts)
     gait = gait_from_point(model, point_at(model, x, joint), opts, radius_tangent=False)
-    grads, values = _first_order(model, gait, joint.derivatives, outputs)
-    return grads, values, gait
-
-
-def _first_order(model, gait, derivatives, outputs):
-    """`(gradients, values)` of the first-order `outputs` at `gait` from the
-    stride's `StrideDerivatives` there: the implicit function theorem for every
-    field at once."""
     flat, rebuild = flatten_fields(model)
-    _, dv = derivatives.fixed_point(jnp.eye(flat.shape[0], dtype=flat.dtype))
-    grads = {o: rebuild(dv[FIRST_ORDER.index(o)]) for o in outputs}
+    _, dv = joint.fixed_point(jnp.eye(flat.shape[0], dtype=flat.dtype))
+    rows = {o: FIRST_ORDER.index(o) for o in outputs}
+    grads = {o: rebuild(dv[i]) for o, i in rows.items()}
     values = {o: getattr(gait, o) for o in outputs}
-    return grads, values
-
-
-@cached("implicit")
-@eqx.filter_jit
-def _implicit_derivatives(model, gait, derivatives, outputs) -> Derivatives:
-    """The first-order `outputs`' `Derivatives` at `gait` from the gait program's
-    `StrideDerivatives` (no stride: a 3 × 3 solve and products)."""
-    grads, values = _first_order(model, gait, derivatives, outputs)
-    return _derivatives(model, grads, values, gait, outputs)
-
-
-def _radius_derivatives(model, x0, guess, opts, strategy, throw) -> Derivatives:
-    """The spectral radius's `Derivatives` (a second derivative of the stride
-    map): `find_gait`'s program, then a derivative program at its gait, which a
-    `Gait` guess that is already this walker's gait skips to."""
-
-    def solve(m, x, p, plan):
-        return solve_gait(m, x, replace(opts, period=p), plan), None
-
-    def at(g):
-        return gait_derivatives(
-            model,
-            g.state,
-            ("spectral_radius",),
-            replace(opts, period=g.period),
-            as_plan("auto"),
-            at_guess=True,
-        )
-
-    out = _at_given_gait(model, guess, opts, at)
-    if out is None:
-        gait, _ = solve_with_strategy(model, x0, opts, strategy, solve)
-        if throw:
-            gait = raise_if_failed(gait)
-        out = at(gait)
-    return out
+    return grads, values, gait
 
 
 def _at_given_gait(model, guess, opts, at):
@@ -261,12 +212,9 @@ def sensitivity(
     forward pass of the stride over `(x*, every field)` at the converged gait; no
     finite differences and no unrolled Newton. Works under `jax.jit` and `jax.vmap`
     (with `throw=False`); `jax.grad` of a `find_gait` output gives the same numbers.
-    One compiled program, `find_gait`'s, whose Newton takes the fields' tangents
-    beside the state's (so `sensitivity` after `find_gait` compiles nothing
-    more), then a 3 × 3 solve. The spectral radius (a second derivative of the
-    stride map) adds a derivative program at the gait; a `Gait` guess that is
-    already this walker's gait (its stride returns it to within `tol`) skips
-    `find_gait`'s there.
+    Two compiled programs: `find_gait`'s, then the derivatives at its gait (no
+    Newton). A `Gait` guess that is already this walker's gait (its stride returns
+    it to within `tol`) skips the first.
 
     **Arguments:** `model`; `output`, one of [`OUTPUTS`][jaxwalk.OUTPUTS] (`"speed"`,
     `"slope_speed"`, `"step_time"`, `"step_length"`, `"froude"`,
@@ -284,20 +232,34 @@ def sensitivity(
         )
     args = prepare(model, guess, period, tol, max_steps, integrator, root_finder)
     model, x0, opts = args.model, args.x0, args.opts
-    if output == "spectral_radius":
-        out = _radius_derivatives(model, x0, guess, opts, strategy, throw)
-    else:
-        # `find_gait`'s program, whose Newton takes the fields' tangents too: the
-        # gait comes with the stride's derivatives at it, and the implicit
-        # function theorem is a 3 × 3 solve (a tiny second program).
-        def solve(m, x, p, plan):
-            return solve_gait_and_derivatives(m, x, replace(opts, period=p), plan)
+    outputs = ("spectral_radius",) if output == "spectral_radius" else FIRST_ORDER
 
-        gait, derivatives = solve_with_strategy(model, x0, opts, strategy, solve)
+    # The gait comes from the program `find_gait` runs; the derivatives from a
+    # second, smaller one at its state (no Newton). A caller who has found the
+    # gait has compiled the first already. All first-order outputs share one
+    # derivative program; the spectral radius (a second derivative of the stride
+    # map) has its own.
+    def solve(m, x, p, plan):
+        return solve_gait(m, x, replace(opts, period=p), plan), None
+
+    def at(g):
+        return gait_derivatives(
+            model,
+            g.state,
+            outputs,
+            replace(opts, period=g.period),
+            as_plan("auto"),
+            at_guess=True,
+        )
+
+    out = _at_given_gait(model, guess, opts, at)
+    if out is None:
+        gait, _ = solve_with_strategy(model, x0, opts, strategy, solve)
         if throw:
             gait = raise_if_failed(gait)
-        out = _implicit_derivatives(model, gait, derivatives, FIRST_ORDER)
-    gait = out.gait
+        out = at(gait)
+    else:
+        gait = out.gait
     # A gait that failed has a NaN state, so `out` is NaN too.
     return Sensitivity(
         output=output,

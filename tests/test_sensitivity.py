@@ -1,8 +1,6 @@
 """Implicit sensitivities against finite differences of whole re-solved gaits, and
 against exact scaling laws."""
 
-import logging
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -134,23 +132,3 @@ def test_reverse_mode_equals_forward_mode_equals_sensitivity(
         s = float(getattr(gbt_speed_sensitivity.gradient, name))
         for other in (rev, fwd):
             assert abs(float(getattr(other, name)) - s) <= 1e-12 * (1 + abs(s)), name
-
-
-def test_sensitivity_after_find_gait_compiles_no_stride(gbt, gbt_gait, caplog):
-    # The gait program's Newton takes the fields' tangents beside the state's, so
-    # the gait comes with the stride's derivatives at it: `sensitivity` after
-    # `find_gait` runs that program again and compiles at most the implicit
-    # function theorem's small program (a 3 × 3 solve), no second stride.
-    jw.find_gait(gbt)
-    with caplog.at_level(logging.INFO, logger="jaxwalk._cache"):
-        sens = jw.sensitivity(gbt)
-    compiling = [
-        r.getMessage() for r in caplog.records if r.getMessage().startswith("compiling")
-    ]
-    assert all("the implicit program" in m for m in compiling), compiling
-    # The same numbers as from the gait guess, whichever state Newton stopped at
-    # within its tolerance (1e-10 on the state moves a derivative by ~1e-9).
-    ref = jw.sensitivity(gbt, guess=gbt_gait)
-    for name in FIELDS:
-        a, b = float(getattr(sens.gradient, name)), float(getattr(ref.gradient, name))
-        assert abs(a - b) <= 1e-8 * (1 + abs(b)), name

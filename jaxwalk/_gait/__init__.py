@@ -17,7 +17,6 @@ from ._attempts import (
     Deflation,
     FixedPoint,
     Retry,
-    StrideDerivatives,
     find_fixed_point,
     newton,
 )
@@ -30,13 +29,7 @@ from ._implicit import (
     point_at,
     spectral_radius,
 )
-from ._program import (
-    fail_where,
-    gait_at,
-    gait_from_point,
-    solve_gait,
-    solve_gait_and_derivatives,
-)
+from ._program import fail_where, gait_at, gait_from_point, solve_gait
 from ._record import Gait
 from ._verify import ENERGY_RTOL, verify_gait
 
@@ -54,7 +47,6 @@ __all__ = [
     "GaitPoint",
     "JointDerivatives",
     "Retry",
-    "StrideDerivatives",
     "fail_where",
     "find_fixed_point",
     "gait_at",
@@ -65,7 +57,6 @@ __all__ = [
     "newton",
     "point_at",
     "solve_gait",
-    "solve_gait_and_derivatives",
     "spectral_radius",
     "verify_gait",
 ]

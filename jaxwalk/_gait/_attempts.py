@@ -14,14 +14,7 @@ from .._hybrid import StepRecord
 from .._newton import DampedNewton
 from .._results import RESULTS
 from .._strategies import Found, as_plan
-from .._stride import (
-    finite_residual,
-    flatten_fields,
-    output_values,
-    stride_ended,
-    stride_jacobian,
-    stride_power,
-)
+from .._stride import finite_residual, stride_ended, stride_jacobian, stride_power
 from ._verify import verify_gait
 
 __all__ = [
@@ -138,26 +131,6 @@ class Deflation(eqx.Module):
 NO_DEFLATION = Deflation(np.zeros(3), 1.0, False)
 
 
-class StrideDerivatives(eqx.Module):
-    """The stride's first derivatives at a point `x` over `(x, every field)`
-    (`flatten_fields` order): `px` `∂P^k/∂x` `(3, 3)`, `pp` `∂P^k/∂p`
-    `(3, n_fields)`, and `vx`, `vp` the same of the `FIRST_ORDER` outputs
-    `(5, ...)`."""
-
-    px: Float[Array, "3 3"]
-    pp: Float[Array, "3 n"]
-    vx: Float[Array, "5 3"]
-    vp: Float[Array, "5 n"]
-
-    def fixed_point(self, dp):
-        """`(ẋ*, v̇)` along the field tangent `dp` (`(n_fields, ...)`) at a fixed
-        point: the implicit function theorem, `(I - P_x) ẋ = P_p ṗ`,
-        `v̇ = v_x ẋ + v_p ṗ`."""
-        n = self.px.shape[0]
-        dx = jnp.linalg.solve(jnp.eye(n) - self.px, self.pp @ dp)
-        return dx, self.vx @ dx + self.vp @ dp
-
-
 class Attempt(eqx.Module):
     """One Newton solve's outcome, all at its end point `x`.
 
@@ -166,8 +139,6 @@ class Attempt(eqx.Module):
     - `image`: `P^k(x)`; `records`: the stride's `StepRecord`s `(k, ...)`.
     - `result`: the root finder's optimistix result; `strides`: stride maps it
       evaluated.
-    - `derivatives`: the `StrideDerivatives` there when the solve took the
-      fields' tangents too (`SolveOptions.fields`), else `None`.
     """
 
     x: Float[Array, " 3"]
@@ -176,7 +147,6 @@ class Attempt(eqx.Module):
     records: StepRecord
     result: optx.RESULTS
     strides: Int[Array, ""]
-    derivatives: StrideDerivatives | None = None
 
 
 class FixedPoint(eqx.Module):
@@ -189,39 +159,6 @@ class FixedPoint(eqx.Module):
     strides: Int[Array, ""]
 
 
-def _residual(model, deflate, x, period, integrator):
-    """`(M(x) F(x), (P^k(x), records))`: the deflated residual `F = P^k(x) - x`.
-
-    A stride with no real end (the walker fell, never struck, or the solver
-    failed) has no residual: the stand-in makes the solver reject the point, so the
-    section a fall happens to stop in is never converged on. A stride that ends but
-    breaks a physical check (foot below ground, scuffing, ...) keeps its residual,
-    a smooth function of `x` that leads Newton through such regions to the gait;
-    the verification judges the end point."""
-    xk, records = stride_power(model, x, period, integrator)
-    ended = jnp.all(stride_ended(records.result))
-    r = finite_residual(jnp.where(ended, xk - x, jnp.nan))
-    return r * deflate(x), (xk, records)
-
-
-def _joint_residual(model, deflate, x, period, integrator):
-    """`(G, (∂G/∂x, (P^k(x), records, ∂G/∂p, v_x, v_p)))` for `G` the deflated
-    residual (`_residual`): one forward pass over `(x, every field)`, so its
-    Jacobian in `x` comes with the fields' columns and the outputs' derivatives."""
-    flat, rebuild = flatten_fields(model)
-    n = x.shape[0]
-
-    def joint(z):
-        m = rebuild(z[n:])
-        g, (xk, records) = _residual(m, deflate, z[:n], period, integrator)
-        return (g, output_values(m, records)), (g, xk, records)
-
-    (jg, jv), (g, xk, records) = jax.jacfwd(joint, has_aux=True)(
-        jnp.concatenate([x, flat])
-    )
-    return g, (jg[:, :n], (xk, records, jg[:, n:], jv[:, :n], jv[:, n:]))
-
-
 @eqx.filter_jit
 def newton(model, x0, opts, deflate=None, radius=100.0, scaled=False) -> Attempt:
     """Solve `P^k(x) = x` from `x0` with the `SolveOptions` `opts`.
@@ -232,30 +169,28 @@ def newton(model, x0, opts, deflate=None, radius=100.0, scaled=False) -> Attempt
     finder costs one more evaluation (with the Jacobian) at its solution.
     `deflate`: a `Deflation` of the residual (`RETRIES`). `radius`: the default
     solver's initial trust radius, `scaled` its variable scaling (`DampedNewton`).
-    With `opts.fields` each evaluation also takes the fields' tangents (one pass,
-    3 + n_fields tangents), and the attempt carries its `StrideDerivatives`.
     Not differentiable itself: `gait_point` gives the fixed point its derivative.
 
     **Returns:** an `Attempt` at the end point.
     """
     deflate = NO_DEFLATION if deflate is None else deflate
     period, tol, integrator = opts.period, opts.tol, opts.integrator
-    n = x0.shape[0]
-
-    # `DampedNewton` takes the Jacobian the residual hands it; another root finder
-    # differentiates the plain residual itself, and the joint pass runs after.
-    own = opts.fields and opts.root_finder is None
 
     def residual_fn(x, args):
         model_, deflate_ = args
-        if own:
-            return _joint_residual(model_, deflate_, x, period, integrator)
-        return _residual(model_, deflate_, x, period, integrator)
+        xk, records = stride_power(model_, x, period, integrator)
+        # A stride with no real end (the walker fell, never struck, or the solver
+        # failed) has no residual: the stand-in makes the solver reject the point,
+        # so the section a fall happens to stop in is never converged on. A stride
+        # that ends but breaks a physical check (foot below ground, scuffing, ...)
+        # keeps its residual, a smooth function of `x` that leads Newton through
+        # such regions to the gait; the verification judges the end point.
+        ended = jnp.all(stride_ended(records.result))
+        r = finite_residual(jnp.where(ended, xk - x, jnp.nan))
+        return r * deflate_(x), (xk, records)
 
     if opts.root_finder is None:
-        solver = DampedNewton(
-            rtol=tol, atol=tol, initial_radius=radius, scaled=scaled, own_jacobian=own
-        )
+        solver = DampedNewton(rtol=tol, atol=tol, initial_radius=radius, scaled=scaled)
     else:
         solver = opts.root_finder
     sol = optx.root_find(
@@ -268,35 +203,24 @@ def newton(model, x0, opts, deflate=None, radius=100.0, scaled=False) -> Attempt
         throw=False,
     )
     x = sol.value
-    m = jnp.asarray(1.0)
     if isinstance(solver, DampedNewton):
-        jac, aux = sol.stats["jacobian"], sol.aux
-        aux = aux[1] if opts.fields else aux
+        jac, (xk, records) = sol.stats["jacobian"], sol.aux
         # The solver's Jacobian is that of `G = M F` (`F = P^k(x) - x`): `G' = M F'
         # + F ∇Mᵀ`, so `F' = (G' - F ∇Mᵀ) / M` exactly (`M = 1`, `∇M = 0` without
-        # deflation); `M` does not depend on the fields, so `F_p = G_p / M`.
+        # deflation).
         m, grad_m = jax.value_and_grad(lambda y: deflate(y))(x)
-        f = finite_residual(aux[0] - x)
+        f = finite_residual(xk - x)
         jac = (jac - jnp.outer(f, grad_m)) / m
-    elif opts.fields:
-        _, (jac, aux) = _joint_residual(model, NO_DEFLATION, x, period, integrator)
     else:
-        jac, aux = stride_jacobian(model, x, period, integrator)
-        jac = jac - jnp.eye(n)
-    xk, records = aux[0], aux[1]
-    jacobian = jac + jnp.eye(n)
-    derivatives = None
-    if opts.fields:
-        pp, vx, vp = aux[2:]
-        derivatives = StrideDerivatives(px=jacobian, pp=pp / m, vx=vx, vp=vp)
+        jac, (xk, records) = stride_jacobian(model, x, period, integrator)
+        jac = jac - jnp.eye(x.shape[0])
     return Attempt(
         x=x,
-        jacobian=jacobian,
+        jacobian=jac + jnp.eye(x.shape[0]),
         image=xk,
         records=records,
         result=sol.result,
         strides=sol.stats["num_steps"],
-        derivatives=derivatives,
     )
 
 

@@ -18,7 +18,7 @@ from .._stride import (
     stride_jacobian,
     stride_power,
 )
-from ._attempts import Attempt, FixedPoint, StrideDerivatives, find_fixed_point
+from ._attempts import Attempt, FixedPoint, find_fixed_point
 
 __all__ = [
     "GaitPoint",
@@ -82,13 +82,23 @@ def gait_point(model, x0, plan, *, opts, at_guess=False) -> GaitPoint:
 
 
 class JointDerivatives(eqx.Module):
-    """The stride at `x` and its derivatives over `(x, every field)`: the
-    `StrideDerivatives` `derivatives`, the image `xk` and the stride's
-    `records`."""
+    """The stride at `x` and its derivatives over `(x, every field)`: `px`
+    `∂P^k/∂x` `(3, 3)`, `pp` `∂P^k/∂p` `(3, n_fields)`, `vx`, `vp` the same of the
+    `FIRST_ORDER` outputs `(5, ...)`, the image `xk` and the stride's `records`."""
 
-    derivatives: StrideDerivatives
+    px: Float[Array, "3 3"]
+    pp: Float[Array, "3 n"]
+    vx: Float[Array, "5 3"]
+    vp: Float[Array, "5 n"]
     xk: Float[Array, " 3"]
     records: eqx.Module
+
+    def fixed_point(self, dp):
+        """`(ẋ*, v̇)` along the field tangent `dp` (`(n_fields, ...)`): the implicit
+        function theorem, `(I - P_x) ẋ = P_p ṗ`, `v̇ = v_x ẋ + v_p ṗ`."""
+        n = self.px.shape[0]
+        dx = jnp.linalg.solve(jnp.eye(n) - self.px, self.pp @ dp)
+        return dx, self.vx @ dx + self.vp @ dp
 
 
 def joint_derivatives(model, x, opts) -> JointDerivatives:
@@ -106,16 +116,15 @@ def joint_derivatives(model, x, opts) -> JointDerivatives:
     (jp, jv), (xk, records) = jax.jacfwd(joint, has_aux=True)(
         jnp.concatenate([x, flat])
     )
-    derivatives = StrideDerivatives(
-        px=jp[:, :n], pp=jp[:, n:], vx=jv[:, :n], vp=jv[:, n:]
+    return JointDerivatives(
+        px=jp[:, :n], pp=jp[:, n:], vx=jv[:, :n], vp=jv[:, n:], xk=xk, records=records
     )
-    return JointDerivatives(derivatives=derivatives, xk=xk, records=records)
 
 
 def point_at(model, x, joint) -> GaitPoint:
     """The `GaitPoint` of a verified gait state `x` from its `JointDerivatives`
     (no Newton: `x` taken as the fixed point, as `at_guess`)."""
-    solve = _at_guess(x, joint.derivatives.px, joint.xk, joint.records)
+    solve = _at_guess(x, joint.px, joint.xk, joint.records)
     return GaitPoint(x=x, values=output_values(model, joint.records), solve=solve)
 
 
@@ -126,29 +135,22 @@ def _gait_point_jvp(primals, tangents, *, opts, at_guess=False):
     if at_guess:
         # The joint Jacobian below holds everything the evaluation at `x0` gives.
         x = x0
-        joint = joint_derivatives(model, x, opts)
-        primal = point_at(model, x, joint)
-        derivatives = joint.derivatives
     else:
         found = find_fixed_point(model, x0, opts, plan)
         x = found.attempt.x
-        derivatives = found.attempt.derivatives
-        if derivatives is None:
-            joint = joint_derivatives(model, x, opts)
-            derivatives = joint.derivatives
-            # The stride at `x` as the joint pass evaluated it.
-            solve = eqx.tree_at(
-                lambda f: (f.attempt.jacobian, f.attempt.image, f.attempt.records),
-                found,
-                (derivatives.px, joint.xk, joint.records),
-            )
-        else:
-            # Newton took the fields' tangents (`SolveOptions.fields`): its last
-            # evaluation, at `x`, is the joint pass.
-            solve = found
-        values = output_values(model, solve.attempt.records)
+    joint = joint_derivatives(model, x, opts)
+    if at_guess:
+        primal = point_at(model, x, joint)
+    else:
+        # The stride at `x` as the joint pass evaluated it.
+        solve = eqx.tree_at(
+            lambda f: (f.attempt.jacobian, f.attempt.image, f.attempt.records),
+            found,
+            (joint.px, joint.xk, joint.records),
+        )
+        values = output_values(model, joint.records)
         primal = GaitPoint(x=x, values=values, solve=solve)
-    dx, dv = derivatives.fixed_point(flat_tangent(model, t_model))
+    dx, dv = joint.fixed_point(flat_tangent(model, t_model))
     tangent = GaitPoint(
         x=dx, values=dv, solve=jtu.tree_map(lambda _: None, primal.solve)
     )

@@ -1,8 +1,6 @@
 """Program entry: the verified `Gait` from a guess (`gait_at`, traceable) and the
 compiled, stored gait program every caller shares (`solve_gait`)."""
 
-from dataclasses import replace
-
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -14,18 +12,11 @@ from .._models._validate import rules_ok
 from .._outputs import FIRST_ORDER
 from .._results import RESULTS
 from .._strategies import as_plan
-from ._attempts import StrideDerivatives
 from ._implicit import gait_point, radius_of, spectral_radius
 from ._record import Gait
 from ._verify import verify_gait
 
-__all__ = [
-    "fail_where",
-    "gait_at",
-    "gait_from_point",
-    "solve_gait",
-    "solve_gait_and_derivatives",
-]
+__all__ = ["fail_where", "gait_at", "gait_from_point", "solve_gait"]
 
 
 def gait_at(
@@ -41,12 +32,6 @@ def gait_at(
     gait already found (a sweep's): no Newton, the stride at `x0` is verified and
     differentiated as it stands (what Newton from that state returns anyway: its
     first step is below `tol`)."""
-    point = _point(model, x0, opts, strategy, at_guess)
-    return gait_from_point(model, point, opts, radius_tangent=radius_tangent)
-
-
-def _point(model, x0, opts, strategy, at_guess=False):
-    """`gait_at`'s `GaitPoint`, before the verification."""
     default = jnp.asarray(model.default_guess(), dtype=jnp.float64)
     # `NO_GUESS` (what `prepare` passes for "no guess") is the model's default:
     # the same compiled program serves calls with and without a guess.
@@ -54,9 +39,10 @@ def _point(model, x0, opts, strategy, at_guess=False):
         x0 = default
     else:
         x0 = jnp.where(jnp.all(x0 == NO_GUESS), default, x0)
-    return gait_point(
+    point = gait_point(
         model, x0, jnp.asarray(as_plan(strategy)), opts=opts, at_guess=at_guess
     )
+    return gait_from_point(model, point, opts, radius_tangent=radius_tangent)
 
 
 def gait_from_point(model, point, opts, *, radius_tangent=True) -> Gait:
@@ -135,39 +121,19 @@ def fail_where(gait, bad, code) -> Gait:
 @cached("gait")
 @eqx.filter_jit
 def _gait_program(model, x0, opts, strategy="auto"):
-    # Newton takes the fields' tangents beside the state's (one pass, a few more
-    # tangents): the gait comes with the stride's derivatives at it, so
-    # `sensitivity` needs no second program after `find_gait`.
-    opts = replace(opts, fields=True)
-    point = _point(model, x0, opts, strategy)
-    gait = gait_from_point(model, point, opts, radius_tangent=True)
-    return gait, point.solve.attempt.derivatives
-
-
-def solve_gait_and_derivatives(
-    model, x0, opts, strategy="auto"
-) -> tuple[Gait, StrideDerivatives]:
-    """`(Gait, StrideDerivatives)`: the verified gait from `x0` with the
-    `SolveOptions` `opts`, and the stride's derivatives over `(x, every field)`
-    at its state, by the compiled (stored) gait program.
-
-    Every caller reaches the program through here (or `solve_gait`) with the same
-    four arguments: a call that left `strategy` to its default would otherwise
-    bind a different signature, and `jit` (and the store) would trace and compile
-    the same program a second time. The strategy enters as its attempts array
-    (`as_plan`): every strategy runs the same program."""
-    return _gait_program(model, x0, opts, as_plan(strategy))
+    return gait_at(model, x0, opts, strategy)
 
 
 def solve_gait(model, x0, opts, strategy="auto") -> Gait:
-    """The verified `Gait` from `x0` with the `SolveOptions` `opts`, by the
-    compiled (stored) gait program (`solve_gait_and_derivatives`)."""
-    return solve_gait_and_derivatives(model, x0, opts, strategy)[0]
+    """The verified `Gait` from `x0` with the `SolveOptions` `opts`, by the compiled
+    (stored) gait program.
+
+    Every caller reaches the program through here with the same four arguments:
+    a call that left `strategy` to its default would otherwise bind a different
+    signature, and `jit` (and the store) would trace and compile the same program
+    a second time. The strategy enters as its attempts array (`as_plan`): every
+    strategy runs the same program."""
+    return _gait_program(model, x0, opts, as_plan(strategy))
 
 
-def _solve_gait_uncached(model, x0, opts, strategy="auto") -> Gait:
-    return _gait_program.uncached(model, x0, opts, as_plan(strategy))[0]
-
-
-#: The traced program, never stored (tests compare the two).
-solve_gait.uncached = _solve_gait_uncached
+solve_gait.uncached = _gait_program.uncached

@@ -8,7 +8,7 @@ import numpy as np
 
 from .._batch import run_chunked, take
 from .._cache import cached
-from .._gait import gait_at, solve_gait
+from .._gait import solve_gait
 from .._sensitivity import gait_derivatives
 from .._strategies import as_plan
 
@@ -21,9 +21,7 @@ __all__ = ["solve_many", "gradients_many", "device_count", "round_up", "SERIAL_M
 @cached("gait-batch")
 @eqx.filter_jit
 def _solve_batch(models, x0s, opts, plan):
-    # The gait program's solve without its field tangents: a sweep takes its
-    # gradients at the gaits afterwards, for the points that have one.
-    return jax.vmap(lambda m, x: gait_at(m, x, opts, plan))(models, x0s)
+    return jax.vmap(lambda m, x: solve_gait(m, x, opts, plan))(models, x0s)
 
 
 @cached("derivative-batch")
