@@ -412,7 +412,9 @@ def _wall(argv, env, repeats=1):
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        r = subprocess.run(argv, env=env, capture_output=True, text=True)
+        r = subprocess.run(
+            argv, env=env, capture_output=True, text=True, cwd=tempfile.gettempdir()
+        )
         times.append(time.perf_counter() - t0)
         if r.returncode != 0:
             raise SystemExit(f"{argv} failed: {r.stderr[-2000:]}")
@@ -424,7 +426,11 @@ def _first_contact(argv, env):
     memory as `/usr/bin/time -v` reports it (the process alone, not this one)."""
     t0 = time.perf_counter()
     r = subprocess.run(
-        ["/usr/bin/time", "-v", *argv], env=env, capture_output=True, text=True
+        ["/usr/bin/time", "-v", *argv],
+        env=env,
+        capture_output=True,
+        text=True,
+        cwd=tempfile.gettempdir(),
     )
     wall = time.perf_counter() - t0
     if r.returncode != 0:
@@ -440,6 +446,10 @@ def targets(quick=False, repeats=3, out=print):
     got = {}
     env = dict(os.environ)
     env.pop("EQX_ON_ERROR", None)
+    # The subprocesses import the jaxwalk this process runs (`python -m` would put
+    # the working directory first on the path: a checkout's own copy).
+    here = str(Path(jw.__file__).resolve().parents[1])
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [here, env.get("PYTHONPATH")]))
     if not quick:
         cli = [sys.executable, "-m", "jaxwalk"]
         with tempfile.TemporaryDirectory() as cache:
