@@ -22,6 +22,7 @@ from ._key import call_key, file_name
 from ._lock import compile_lock
 
 __all__ = [
+    "COMPILER_OPTIONS",
     "COUNTS",
     "STORE",
     "ProgramStore",
@@ -61,9 +62,23 @@ def cache_enabled() -> bool:
     return os.environ.get("EQX_ON_ERROR", "nan") == "nan"
 
 
+#: XLA options the store compiles every program with. XLA's while-loop invariant
+#: code motion and while-loop simplifier run to a fixed point over every nested
+#: loop. A gait program nests the integrator's step and stage loops and the event's
+#: root find inside Newton's loop inside the attempts' loop; there the two passes
+#: cost as much as the rest of XLA's HLO work put together and buy no faster
+#: program (benchmarks/README.md, "Compiler options"). Options apply to a
+#: top-level program only: a call the store passes by (traced arguments, the
+#: store turned off) compiles with XLA's defaults, to the same answers.
+COMPILER_OPTIONS = {
+    "xla_disable_hlo_passes": "while-loop-invariant-code-motion,simplify-while-loops"
+}
+
+
 def _compile_program(fn, static, in_tree, avals):
     """`fn` traced with equinox's checks as NaN, lowered, stripped of its debug
-    information and compiled: `(compiled, output ShapeDtypeStructs)`."""
+    information and compiled with `COMPILER_OPTIONS`: `(compiled, output
+    ShapeDtypeStructs)`."""
     shapes = {}
 
     def flat(*leaves):
@@ -77,7 +92,7 @@ def _compile_program(fn, static, in_tree, avals):
     with errors_as_nan():
         lowered = jax.jit(flat).lower(*avals)
     strip_debug_info(lowered)
-    return lowered.compile(), shapes["out"]
+    return lowered.compile(COMPILER_OPTIONS), shapes["out"]
 
 
 def _bypass(leaves):
