@@ -58,7 +58,7 @@ from ._kinds import (
 from ._models import AbstractWalker
 from ._results import RESULTS, is_successful
 from ._simulate import Simulation
-from ._stride import stride_power
+from ._stride import stride_steps
 
 __all__ = [
     "BOUNDARY_KINDS",
@@ -103,7 +103,7 @@ class BoundaryCurve(ArclengthProblem):
         integrator = twice_differentiable(self.integrator)
 
         def stride(x_):
-            xk, records = stride_power(m, x_, self.period, integrator)
+            xk, records = stride_steps(m, x_, self.period, integrator)
             return xk, (xk, records)
 
         dp, (xk, records) = jax.jacfwd(stride, has_aux=True)(x)

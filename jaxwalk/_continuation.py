@@ -40,7 +40,7 @@ from ._kinds import BIFURCATIONS, complex_pair, test_function
 from ._models import AbstractWalker
 from ._results import is_successful
 from ._simulate import Simulation
-from ._stride import stride_outputs, stride_power
+from ._stride import stride_outputs, stride_steps
 
 __all__ = [
     "Branch",
@@ -162,7 +162,7 @@ class GaitBranch(ArclengthProblem):
 
     def residual(self, y):
         m = self.apply(self.model, y[3] * self.scale)
-        xk, records = stride_power(m, y[:3], self.period, self.integrator)
+        xk, records = stride_steps(m, y[:3], self.period, self.integrator)
         return xk - y[:3], (m, records)
 
     def record(self, y, f, jacobian, aux):

@@ -21,12 +21,17 @@ __all__ = [
     "stride_jacobian",
     "stride_outputs",
     "stride_power",
+    "stride_steps",
 ]
 
 
-@eqx.filter_jit
-def stride_power(model, x, period, integrator):
-    """`P^k(x)` and the stacked per-step records, shape `(k, ...)`."""
+def stride_steps(model, x, period, integrator):
+    """`P^k(x)` and the stacked per-step records, shape `(k, ...)` (traceable; what
+    the programs call: a `jit` inside them would be traced once as it stands and
+    again under each derivative taken of it)."""
+    if period == 1:
+        record, _ = step(model, x, integrator)
+        return record.section, jtu.tree_map(lambda a: a[None], record)
 
     def body(x_, _):
         record, _ = step(model, x_, integrator)
@@ -36,10 +41,14 @@ def stride_power(model, x, period, integrator):
     return x_end, records
 
 
+#: `stride_steps` compiled, for calls on concrete arguments.
+stride_power = eqx.filter_jit(stride_steps)
+
+
 def stride_jacobian(model, x, period, integrator):
     """`(∂P^k/∂x, (P^k(x), records))` at `x`: one forward pass, 3 tangents."""
     return jax.jacfwd(
-        lambda y: _with_aux(stride_power(model, y, period, integrator)),
+        lambda y: _with_aux(stride_steps(model, y, period, integrator)),
         has_aux=True,
     )(x)
 

@@ -14,7 +14,7 @@ from .._hybrid import StepRecord
 from .._newton import DampedNewton
 from .._results import RESULTS
 from .._strategies import Found, as_plan
-from .._stride import finite_residual, stride_ended, stride_jacobian, stride_power
+from .._stride import finite_residual, stride_ended, stride_jacobian, stride_steps
 from ._verify import verify_gait
 
 __all__ = [
@@ -178,7 +178,7 @@ def newton(model, x0, opts, deflate=None, radius=100.0, scaled=False) -> Attempt
 
     def residual_fn(x, args):
         model_, deflate_ = args
-        xk, records = stride_power(model_, x, period, integrator)
+        xk, records = stride_steps(model_, x, period, integrator)
         # A stride with no real end (the walker fell, never struck, or the solver
         # failed) has no residual: the stand-in makes the solver reject the point,
         # so the section a fall happens to stop in is never converged on. A stride

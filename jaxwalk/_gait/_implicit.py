@@ -16,7 +16,7 @@ from .._stride import (
     flatten_fields,
     output_values,
     stride_jacobian,
-    stride_power,
+    stride_steps,
 )
 from ._attempts import Attempt, FixedPoint, find_fixed_point
 
@@ -110,7 +110,7 @@ def joint_derivatives(model, x, opts) -> JointDerivatives:
 
     def joint(z):
         m = rebuild(z[n:])
-        xk, records = stride_power(m, z[:n], period, integrator)
+        xk, records = stride_steps(m, z[:n], period, integrator)
         return (xk, output_values(m, records)), (xk, records)
 
     (jp, jv), (xk, records) = jax.jacfwd(joint, has_aux=True)(
@@ -182,7 +182,7 @@ def _spectral_radius_jvp(primals, tangents, *, period, integrator):
 
     def radius(z):
         m = rebuild(z[n:])
-        j = jax.jacfwd(lambda y: stride_power(m, y, period, integrator)[0])(z[:n])
+        j = jax.jacfwd(lambda y: stride_steps(m, y, period, integrator)[0])(z[:n])
         return radius_of(j)
 
     grad = jax.jacfwd(radius)(jnp.concatenate([x, flat]))
@@ -208,7 +208,7 @@ def multiplier_derivatives(model, x, period, integrator):
     n = x.shape[0]
 
     def stride(y, fields):
-        return stride_power(rebuild(fields), y, period, integrator)[0]
+        return stride_steps(rebuild(fields), y, period, integrator)[0]
 
     def both(z):
         y, fields = z[:n], z[n:]
