@@ -100,6 +100,13 @@ class DampedNewton(optx.AbstractRootFinder):
     - `min_radius`: give up (`RESULTS.nonlinear_divergence`) when the region has
       shrunk below this (relative to `1 + |y|`), or at once when the Jacobian at
       `y0` is not finite.
+    - `own_jacobian`: `fn` returns its Jacobian itself, `fn(y, args) -> (f, (∂f/∂y,
+      aux))` (static); `Solution.aux` is then `(∂f/∂y, aux)`. optimistix traces
+      `fn` once as it stands (`eqx.filter_closure_convert`), and the solver's own
+      `jax.jacfwd` then differentiates that trace: a function with an expensive
+      primal trace (a diffrax solve whose derivative is a custom rule) is traced
+      only once where it takes its own derivative. A caller may also take more
+      tangents in the same pass. Off (default): `jax.jacfwd` of `fn`.
     - `scaled`: measure steps in MINPACK's variable scaling (`hybrj`'s mode 1):
       `|D p|`, `D` the largest column norms of the accepted Jacobians so far, so the
       region is an ellipsoid stretched along the coordinates the residual is least
@@ -116,6 +123,7 @@ class DampedNewton(optx.AbstractRootFinder):
     initial_radius: float = 100.0
     min_radius: float = 1e-9
     scaled: bool = False
+    own_jacobian: bool = eqx.field(static=True, default=False)
 
     def init(self, fn, y, args, options, f_struct, aux_struct, tags):
         if jnp.ndim(y) != 1:
@@ -145,7 +153,11 @@ class DampedNewton(optx.AbstractRootFinder):
             f, aux = fn(z, args)
             return f, (f, aux)
 
-        jac, (f, aux) = jax.jacfwd(evaluate, has_aux=True)(state.trial)
+        if self.own_jacobian:
+            f, aux = fn(state.trial, args)
+            jac = aux[0]
+        else:
+            jac, (f, aux) = jax.jacfwd(evaluate, has_aux=True)(state.trial)
         finite = jnp.all(jnp.isfinite(f)) & jnp.all(jnp.isfinite(jac))
         actual = _sq(state.f) - _sq(f)
         ratio = actual / jnp.maximum(state.predicted, jnp.finfo(f.dtype).tiny)

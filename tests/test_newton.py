@@ -117,3 +117,33 @@ def test_scaled_trust_region_does_not_see_the_units():
     assert int(a.stats["rejected"]) == int(b.stats["rejected"]) > 0
     a, b = runs[False]
     assert int(b.stats["num_steps"]) > int(a.stats["num_steps"])
+
+
+def test_a_jacobian_the_function_hands_over_gives_the_same_solve():
+    # `own_jacobian`: the function returns its Jacobian (here the exact one, with
+    # one more column of a parameter beside it, as the gait program's joint pass
+    # does) instead of the solver differentiating it; iterates, Jacobian and aux
+    # are the same, and the aux holds the Jacobian first.
+    def fn(y, args):
+        f = jnp.stack([y[0] ** 2 - 2.0 * args, y[0] * y[1] - 1.0])
+        return f, {"y": y}
+
+    def joint(y, args):
+        z = jnp.concatenate([y, jnp.atleast_1d(args)])
+        jac = jax.jacfwd(lambda z: fn(z[:2], z[2])[0])(z)
+        f, aux = fn(y, args)
+        return f, (jac[:, :2], {"y": y, "dp": jac[:, 2]})
+
+    with jax.enable_x64(True):
+        y0, p = jnp.array([3.0, 0.2]), jnp.asarray(1.5)
+        solver = jw.DampedNewton(rtol=1e-13, atol=1e-13)
+        plain = optx.root_find(fn, solver, y0, p, has_aux=True, throw=False)
+        own = jw.DampedNewton(rtol=1e-13, atol=1e-13, own_jacobian=True)
+        handed = optx.root_find(joint, own, y0, p, has_aux=True, throw=False)
+    assert handed.result == optx.RESULTS.successful
+    np.testing.assert_array_equal(handed.value, plain.value)
+    np.testing.assert_array_equal(handed.stats["jacobian"], plain.stats["jacobian"])
+    np.testing.assert_array_equal(handed.aux[0], plain.stats["jacobian"])
+    assert int(handed.stats["num_steps"]) == int(plain.stats["num_steps"])
+    # d f / d p at the root: (-2, 0).
+    np.testing.assert_allclose(handed.aux[1]["dp"], [-2.0, 0.0], atol=1e-15)

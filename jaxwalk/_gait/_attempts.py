@@ -175,9 +175,12 @@ def newton(model, x0, opts, deflate=None, radius=100.0, scaled=False) -> Attempt
     """
     deflate = NO_DEFLATION if deflate is None else deflate
     period, tol, integrator = opts.period, opts.tol, opts.integrator
+    # `DampedNewton` takes the Jacobian from the residual function, which is
+    # then traced once, with its derivative (`DampedNewton.own_jacobian`).
+    # Another root finder differentiates the plain residual itself.
+    own = opts.root_finder is None
 
-    def residual_fn(x, args):
-        model_, deflate_ = args
+    def residual(x, model_, deflate_):
         xk, records = stride_steps(model_, x, period, integrator)
         # A stride with no real end (the walker fell, never struck, or the solver
         # failed) has no residual: the stand-in makes the solver reject the point,
@@ -189,8 +192,21 @@ def newton(model, x0, opts, deflate=None, radius=100.0, scaled=False) -> Attempt
         r = finite_residual(jnp.where(ended, xk - x, jnp.nan))
         return r * deflate_(x), (xk, records)
 
-    if opts.root_finder is None:
-        solver = DampedNewton(rtol=tol, atol=tol, initial_radius=radius, scaled=scaled)
+    def residual_fn(x, args):
+        if not own:
+            return residual(x, *args)
+
+        def with_aux(y):
+            g, aux = residual(y, *args)
+            return g, (g, aux)
+
+        jac, (g, aux) = jax.jacfwd(with_aux, has_aux=True)(x)
+        return g, (jac, aux)
+
+    if own:
+        solver = DampedNewton(
+            rtol=tol, atol=tol, initial_radius=radius, scaled=scaled, own_jacobian=True
+        )
     else:
         solver = opts.root_finder
     sol = optx.root_find(
@@ -204,7 +220,8 @@ def newton(model, x0, opts, deflate=None, radius=100.0, scaled=False) -> Attempt
     )
     x = sol.value
     if isinstance(solver, DampedNewton):
-        jac, (xk, records) = sol.stats["jacobian"], sol.aux
+        jac = sol.stats["jacobian"]
+        xk, records = sol.aux[1] if solver.own_jacobian else sol.aux
         # The solver's Jacobian is that of `G = M F` (`F = P^k(x) - x`): `G' = M F'
         # + F ∇Mᵀ`, so `F' = (G' - F ∇Mᵀ) / M` exactly (`M = 1`, `∇M = 0` without
         # deflation).
