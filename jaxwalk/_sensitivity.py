@@ -29,7 +29,7 @@ from ._models import AbstractWalker
 from ._outputs import FIRST_ORDER, GAIT, SENSITIVE, derivative_unit
 from ._results import RESULTS
 from ._simulate import Simulation
-from ._strategies import Strategy, as_plan
+from ._strategies import Strategy, as_plan, as_strategy
 from ._stride import flatten_fields
 
 __all__ = ["OUTPUTS", "Derivatives", "Sensitivity", "gait_derivatives", "sensitivity"]
@@ -254,6 +254,12 @@ def sensitivity(
 
     out = _at_given_gait(model, guess, opts, at)
     if out is None:
+        # Where neither program is compiled yet (a first call), both compile side
+        # by side: the derivative program's (for a gait state shaped as `x0`)
+        # while the gait program's compiles and runs.
+        if as_strategy(strategy).compiled:
+            solve_gait.ahead(model, x0, opts, strategy)
+        gait_derivatives.ahead(model, x0, outputs, opts, as_plan("auto"), at_guess=True)
         gait, _ = solve_with_strategy(model, x0, opts, strategy, solve)
         if throw:
             gait = raise_if_failed(gait)

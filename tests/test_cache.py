@@ -361,8 +361,14 @@ def test_sweep_and_find_gait_share_one_program(garcia_gait):
 
 
 def test_stored_program_equals_traced_program(gbt):
-    # Same walker, same guess: the program from the cache (compiled once and run
-    # from the executable) against the plain traced `eqx.filter_jit` path.
+    # Same walker, same guess: the program from the cache (compiled once, with
+    # the store's `COMPILER_OPTIONS`, and run from the executable) against the
+    # plain traced `eqx.filter_jit` path (XLA's default passes). The two order
+    # their floating-point operations differently, so they agree to round-off
+    # carried through Newton and ~500 adaptive steps of the variational
+    # equations: 1.8e-12 relative on the largest multiplier, against 1e-10 here,
+    # which still catches an option that changed what a program computes (the
+    # integration itself is good to ~1e-11 only).
     with jax.enable_x64(True):
         args = prepare(gbt, None, 1, 1e-10, 40, jw.Integrator())
         model, x0, opts = args.model, args.x0, args.opts
@@ -372,7 +378,7 @@ def test_stored_program_equals_traced_program(gbt):
     for a, b in zip(jtu.tree_leaves(stored), jtu.tree_leaves(traced), strict=True):
         a, b = np.asarray(a), np.asarray(b)
         if np.issubdtype(a.dtype, np.inexact):
-            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-14)
+            np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-14)
         else:
             np.testing.assert_array_equal(a, b)
 
@@ -407,3 +413,53 @@ def test_stored_programs_carry_no_debug_info(tmp_path, monkeypatch):
     blob = path.read_bytes()
     assert b"strip_probe" not in blob and b"test_cache.py" not in blob
     assert b"cumsum" not in blob  # an operation's name
+
+
+def test_a_program_compiled_ahead_is_the_one_called(tmp_path, monkeypatch):
+    # `ahead` traces in the caller's thread and compiles in another; the call
+    # waits for that compile rather than tracing or compiling again.
+    monkeypatch.setenv("JAXWALK_CACHE_DIR", str(tmp_path))
+    traces = []
+
+    def ahead_probe(x):
+        traces.append(1)
+        return jnp.sin(x) * 2.0
+
+    probe = _cache.cached("ahead-probe")(ahead_probe)
+    compiled = _cache.COUNTS["compiled"]
+    assert probe.ahead(jnp.zeros(4))
+    assert traces == [1]
+    assert not probe.ahead(jnp.ones(4))  # the same program, already under way
+    out = probe(jnp.arange(4.0))
+    assert traces == [1] and _cache.COUNTS["compiled"] == compiled + 1
+    np.testing.assert_allclose(out, np.sin(np.arange(4.0)) * 2.0, rtol=1e-6)
+    assert len(list(_cache.cache_dir().glob("ahead-probe-*.jwx"))) == 1
+    # In memory, or stored: nothing to compile ahead.
+    assert not probe.ahead(jnp.zeros(4))
+    for key in [k for k in _cache.STORE.memory if k[0] == "ahead-probe"]:
+        del _cache.STORE.memory[key]
+    assert not probe.ahead(jnp.zeros(4))
+    assert traces == [1]
+
+
+def test_sensitivity_compiles_ahead_the_programs_it_calls(gbt, monkeypatch):
+    # A first `sensitivity` compiles the gait program and the derivative program
+    # side by side: `ahead` must be asked for exactly the programs (keys) the
+    # calls then run, or a first call would compile one of them twice.
+    from jaxwalk._cache._store import program_key
+
+    store = _cache.STORE
+    asked, called = [], []
+    call = store.call
+    monkeypatch.setattr(
+        store, "ahead", lambda name, fn, a, k: asked.append(program_key(name, a, k))
+    )
+
+    def recorded(name, fn, a, k):
+        called.append(program_key(name, a, k))
+        return call(name, fn, a, k)
+
+    monkeypatch.setattr(store, "call", recorded)
+    jw.sensitivity(gbt)
+    assert sorted(k[0] for k in asked) == ["gait", "sensitivity"]
+    assert set(asked) == set(called)

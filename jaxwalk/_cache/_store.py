@@ -75,10 +75,9 @@ COMPILER_OPTIONS = {
 }
 
 
-def _compile_program(fn, static, in_tree, avals):
-    """`fn` traced with equinox's checks as NaN, lowered, stripped of its debug
-    information and compiled with `COMPILER_OPTIONS`: `(compiled, output
-    ShapeDtypeStructs)`."""
+def _lower_program(fn, static, in_tree, avals):
+    """`fn` traced with equinox's checks as NaN, lowered and stripped of its debug
+    information: `(lowered, output ShapeDtypeStructs)`."""
     shapes = {}
 
     def flat(*leaves):
@@ -92,7 +91,34 @@ def _compile_program(fn, static, in_tree, avals):
     with errors_as_nan():
         lowered = jax.jit(flat).lower(*avals)
     strip_debug_info(lowered)
-    return lowered.compile(COMPILER_OPTIONS), shapes["out"]
+    return lowered, shapes["out"]
+
+
+def _split(args, kwargs):
+    """A call's array leaves, their tree, and the static rest."""
+    dynamic, static = eqx.partition((args, kwargs), eqx.is_array)
+    leaves, in_tree = jtu.tree_flatten(dynamic)
+    return leaves, in_tree, static
+
+
+def _avals(leaves):
+    return tuple(jax.ShapeDtypeStruct(np.shape(x), x.dtype) for x in leaves)
+
+
+def program_key(name, args, kwargs):
+    """The in-process key (`call_key`) of program `name` called with `(args,
+    kwargs)`: two calls with the same key run the same executable."""
+    leaves, in_tree, static = _split(args, kwargs)
+    return call_key(name, in_tree, static, _avals(leaves))
+
+
+def _begin(name, path):
+    """Say that program `name` is being compiled (for `path`); its start time."""
+    where = "for this process" if path is None else f"then stored in {path.parent}"
+    _log.info(
+        "compiling the %s program (once per machine and version, %s)", name, where
+    )
+    return time.perf_counter()
 
 
 def _bypass(leaves):
@@ -144,6 +170,8 @@ class ProgramStore:
         self.memory = {}
         self.counts = {"loaded": 0, "compiled": 0}
         self._lock = threading.Lock()
+        # Programs being compiled in the background (`ahead`), by key.
+        self._pending = {}
 
     @property
     def folder(self) -> Path:
@@ -175,12 +203,12 @@ class ProgramStore:
     def call(self, name, fn, args, kwargs):
         """`fn(*args, **kwargs)`, run from program `name`'s executable when the
         store can serve the call (concrete arguments on one device), else traced."""
-        dynamic, static = eqx.partition((args, kwargs), eqx.is_array)
-        leaves, in_tree = jtu.tree_flatten(dynamic)
+        leaves, in_tree, static = _split(args, kwargs)
         if not cache_enabled() or _bypass(leaves):
             return fn(*args, **kwargs)
-        avals = tuple(jax.ShapeDtypeStruct(np.shape(x), x.dtype) for x in leaves)
+        avals = _avals(leaves)
         key = call_key(name, in_tree, static, avals)
+        self._wait(key)
         entry = self.memory.get(key)
         if entry is None:
             # (A program compiles for the default device: not worth compiling
@@ -192,6 +220,66 @@ class ProgramStore:
             return fn(*args, **kwargs)
         out = entry.compiled(*leaves)
         return jtu.tree_unflatten(entry.out_tree, out)
+
+    def ahead(self, name, fn, args, kwargs) -> bool:
+        """Have program `name` ready for a later `call` with arguments of the same
+        structure as `(args, kwargs)` (their values do not matter): where it is
+        neither in memory nor stored, trace and lower it now and compile it in a
+        background thread, so that the compiles of programs a caller needs one
+        after another overlap on several cores. `call` waits for it. Returns
+        whether a compile was started.
+
+        Only XLA's compile runs in the thread (it holds no JAX state and releases
+        the GIL); tracing stays in the caller's thread, under its x64 and error
+        modes."""
+        leaves, in_tree, static = _split(args, kwargs)
+        if not cache_enabled() or _bypass(leaves):
+            return False
+        avals = _avals(leaves)
+        key = call_key(name, in_tree, static, avals)
+        if key in self.memory or key in self._pending:
+            return False
+        if _elsewhere(leaves, frozenset([_default_device()])):
+            return False
+        file = file_name(key)
+        path = None if file is None else self.folder / file
+        if path is not None and path.is_file():
+            return False
+        start = _begin(name, path)
+        lowered, out_shapes = _lower_program(fn, static, in_tree, avals)
+        done = threading.Event()
+
+        def compile_():
+            try:
+                entry = self._finish(name, lowered, out_shapes, path, start)
+                with self._lock:
+                    self.memory[key] = entry
+            except Exception:  # noqa: BLE001
+                # `call` then compiles it itself, and raises what it raises.
+                pass
+            finally:
+                done.set()
+
+        self._pending[key] = done
+        threading.Thread(target=compile_, name=f"jaxwalk-{name}", daemon=True).start()
+        return True
+
+    def _wait(self, key):
+        done = self._pending.get(key)
+        if done is not None:
+            done.wait()
+            self._pending.pop(key, None)
+
+    def _finish(self, name, lowered, out_shapes, path, start):
+        """The entry of a lowered program: loaded if another process stored it
+        meanwhile, else compiled (and stored at `path`), under the compile lock."""
+        if path is None:
+            return self._store(name, lowered, out_shapes, None, start)
+        with compile_lock(path):
+            entry = self._load(path)
+            if entry is None:
+                entry = self._store(name, lowered, out_shapes, path, start)
+        return entry
 
     def _lookup(self, name, fn, static, in_tree, avals, key):
         file = file_name(key)
@@ -226,19 +314,21 @@ class ProgramStore:
             with contextlib.suppress(OSError):
                 path.unlink()
             return None
-        self.counts["loaded"] += 1
+        with self._lock:
+            self.counts["loaded"] += 1
         with contextlib.suppress(OSError):
             os.utime(path)  # last use, for `stale_entries`
         return entry
 
     def _compile_and_store(self, name, fn, static, in_tree, avals, path):
-        where = "for this process" if path is None else f"then stored in {path.parent}"
-        _log.info(
-            "compiling the %s program (once per machine and version, %s)", name, where
-        )
-        start = time.perf_counter()
-        compiled, out_shapes = _compile_program(fn, static, in_tree, avals)
-        self.counts["compiled"] += 1
+        start = _begin(name, path)
+        lowered, out_shapes = _lower_program(fn, static, in_tree, avals)
+        return self._store(name, lowered, out_shapes, path, start)
+
+    def _store(self, name, lowered, out_shapes, path, start):
+        compiled = lowered.compile(COMPILER_OPTIONS)
+        with self._lock:
+            self.counts["compiled"] += 1
         _log.info(
             "compiled the %s program in %.1f s", name, time.perf_counter() - start
         )
@@ -268,7 +358,8 @@ def cached(name, *, store=None):
     **Arguments:** `name` (the program's name, the first part of its file name);
     `store` (a `ProgramStore`; default: the process's `STORE`).
 
-    The wrapped function keeps the plain one as `.uncached`.
+    The wrapped function keeps the plain one as `.uncached`; `.ahead(*args,
+    **kwargs)` starts its compile in the background (`ProgramStore.ahead`).
     """
 
     def wrap(fn):
@@ -276,7 +367,11 @@ def cached(name, *, store=None):
         def wrapper(*args, **kwargs):
             return (STORE if store is None else store).call(name, fn, args, kwargs)
 
+        def ahead(*args, **kwargs):
+            return (STORE if store is None else store).ahead(name, fn, args, kwargs)
+
         wrapper.uncached = fn
+        wrapper.ahead = ahead
         return wrapper
 
     return wrap

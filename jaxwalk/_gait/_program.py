@@ -136,4 +136,11 @@ def solve_gait(model, x0, opts, strategy="auto") -> Gait:
     return _gait_program(model, x0, opts, as_plan(strategy))
 
 
+def _solve_gait_ahead(model, x0, opts, strategy="auto") -> bool:
+    """Start compiling the program `solve_gait` runs for these arguments'
+    structure in the background (`ProgramStore.ahead`); whether it started."""
+    return _gait_program.ahead(model, x0, opts, as_plan(strategy))
+
+
 solve_gait.uncached = _gait_program.uncached
+solve_gait.ahead = _solve_gait_ahead
