@@ -360,27 +360,52 @@ def test_sweep_and_find_gait_share_one_program(garcia_gait):
     assert sw.ok.all() and _cache.COUNTS == before
 
 
+#: Gait fields that measure an error or come from an interpolant, with the absolute
+#: tolerance at which a stored and a traced program agree on them (see below).
+_NOISE_ATOL = {
+    # Newton's last step and the energy balance: sizes of round-off and of the
+    # integration error (~1e-11, ~1e-10 and ~3e-9 J here), so their round-off
+    # differences are large relative to themselves; 1e-11 is Newton's `tol` / 10
+    # and far below `ENERGY_RTOL` (1e-6).
+    "residual": 1e-11,
+    "energy_error": 1e-11,
+    "energy_drift": 1e-11,
+    # The swing foot's lowest point, from a cubic over the accepted steps (good to
+    # ~3e-7 m, tests/test_scuff.py): a step that ends a hair elsewhere moves it.
+    "swing_clearance": 1e-8,
+    "swing_clearance_time": 1e-8,
+}
+
+
 def test_stored_program_equals_traced_program(gbt):
     # Same walker, same guess: the program from the cache (compiled once, with
     # the store's `COMPILER_OPTIONS`, and run from the executable) against the
     # plain traced `eqx.filter_jit` path (XLA's default passes). The two order
     # their floating-point operations differently, so they agree to round-off
-    # carried through Newton and ~500 adaptive steps of the variational
-    # equations: 1.8e-12 relative on the largest multiplier, against 1e-10 here,
-    # which still catches an option that changed what a program computes (the
-    # integration itself is good to ~1e-11 only).
+    # carried through Newton and the adaptive steps: the gait to ~1e-13, the
+    # multipliers (variational equations over ~500 steps) to 1.8e-12 relative;
+    # 1e-10 here, which still catches an option that changed what a program
+    # computes. The error measures and the interpolated clearance: `_NOISE_ATOL`.
     with jax.enable_x64(True):
         args = prepare(gbt, None, 1, 1e-10, 40, jw.Integrator())
         model, x0, opts = args.model, args.x0, args.opts
         stored = solve_gait(model, x0, opts)
         traced = solve_gait.uncached(model, x0, opts)
     assert _cache.cache_enabled()
-    for a, b in zip(jtu.tree_leaves(stored), jtu.tree_leaves(traced), strict=True):
+    leaves = jtu.tree_leaves_with_path(stored)
+    for (path, a), b in zip(leaves, jtu.tree_leaves(traced), strict=True):
         a, b = np.asarray(a), np.asarray(b)
+        name = getattr(path[-1], "name", "")
         if np.issubdtype(a.dtype, np.inexact):
-            np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-14)
+            np.testing.assert_allclose(
+                a,
+                b,
+                rtol=0.0 if name in _NOISE_ATOL else 1e-10,
+                atol=_NOISE_ATOL.get(name, 1e-14),
+                err_msg=jtu.keystr(path),
+            )
         else:
-            np.testing.assert_array_equal(a, b)
+            np.testing.assert_array_equal(a, b, err_msg=jtu.keystr(path))
 
 
 def test_traced_calls_bypass_the_cache(gbt):

@@ -49,21 +49,24 @@ def test_stable_gaits_have_the_exponent_ln_rho(gbt):
 def test_exponent_matches_two_nearby_walks(gbt, chaotic):
     # Along the chaotic walk, the tangent's total stretch over n steps is the log
     # growth of a small separation along the same start direction (v₀ = (1,1,1)/√3):
-    # two plain walks from x and x + ε v₀ (ε e^{λn} ≈ 4e-5 stays linear).
+    # two plain walks from x ± ε v₀, a central difference. (A one-sided difference
+    # carries the separation's second-order growth, an error linear in ε: 4e-3 at
+    # ε = 1e-7 at one such x; the central one cancels it, leaving O(ε² e^{2λn}) and
+    # the walks' integration noise: 3e-6 measured, 1e-4 asserted.)
     x = np.asarray(chaotic.sections[TRANSIENT])
     later = _tangent_walk(gbt, x)
     n, eps = 20, 1e-7
     v0 = np.ones(3) / np.sqrt(3)
-    a = jw.walk(gbt, x, steps=40, transient=20)
+    a = jw.walk(gbt, x - eps * v0, steps=40, transient=20)
     b = jw.walk(gbt, x + eps * v0, steps=40, transient=20)
-    fd = np.log(np.linalg.norm(b.sections[n - 1] - a.sections[n - 1]) / eps)
+    fd = np.log(np.linalg.norm(b.sections[n - 1] - a.sections[n - 1]) / (2 * eps))
     tangent = float(np.sum(later.stretch[:n]))
     # The separation grows (more than e-fold). How much over these 20 steps depends
     # on where along the chaotic walk they fall, which moves with the gait's last
     # digits (60 chaotic steps amplify 1e-11 to 1e-4); the exponent's sign is
     # test_chaos_is_told_apart's.
     assert tangent > 1
-    np.testing.assert_allclose(tangent, fd, atol=1e-3)
+    np.testing.assert_allclose(tangent, fd, atol=1e-4)
 
 
 def test_chaos_is_told_apart(gbt, chaotic):
