@@ -379,7 +379,7 @@ _NOISE_ATOL = {
 
 def test_stored_program_equals_traced_program(gbt):
     # Same walker, same guess: the program from the cache (compiled once, with
-    # the store's `COMPILER_OPTIONS`, and run from the executable) against the
+    # its `LOOP_OPTIONS`, and run from the executable) against the
     # plain traced `eqx.filter_jit` path (XLA's default passes). The two order
     # their floating-point operations differently, so they agree to round-off
     # carried through Newton and the adaptive steps: the gait to ~1e-13, the

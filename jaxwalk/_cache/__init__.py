@@ -46,6 +46,7 @@ from ._key import source_digest as source_digest
 from ._lock import LOCK_WAIT as LOCK_WAIT
 from ._prune import STALE_AGE as STALE_AGE
 from ._store import COUNTS as COUNTS
+from ._store import LOOP_OPTIONS as LOOP_OPTIONS
 from ._store import STORE as STORE
 from ._store import ProgramStore as ProgramStore
 from ._store import cache_dir as cache_dir
@@ -57,6 +58,7 @@ from ._store import stale_entries as stale_entries
 
 __all__ = [
     "COUNTS",
+    "LOOP_OPTIONS",
     "LOCK_WAIT",
     "STALE_AGE",
     "STORE",

@@ -22,7 +22,7 @@ from ._key import call_key, file_name
 from ._lock import compile_lock
 
 __all__ = [
-    "COMPILER_OPTIONS",
+    "LOOP_OPTIONS",
     "COUNTS",
     "STORE",
     "ProgramStore",
@@ -62,17 +62,22 @@ def cache_enabled() -> bool:
     return os.environ.get("EQX_ON_ERROR", "nan") == "nan"
 
 
-#: XLA options the store compiles every program with. XLA's while-loop invariant
-#: code motion and while-loop simplifier run to a fixed point over every nested
-#: loop. A gait program nests the integrator's step and stage loops and the event's
-#: root find inside Newton's loop inside the attempts' loop; there the two passes
-#: cost as much as the rest of XLA's HLO work put together and buy no faster
-#: program (benchmarks/README.md, "Compiler options"). Options apply to a
-#: top-level program only: a call the store passes by (traced arguments, the
-#: store turned off) compiles with XLA's defaults, to the same answers.
-COMPILER_OPTIONS = {
+#: XLA options for programs whose compile is dominated by nested loops
+#: (`cached(..., compiler_options=LOOP_OPTIONS)`). XLA's while-loop invariant code
+#: motion and while-loop simplifier run to a fixed point over every nested loop. The
+#: gait program nests the integrator's step and stage loops and the event's root
+#: find inside Newton's loop inside the attempts' loop; there the two passes cost
+#: as much as the rest of XLA's HLO work put together, for a program about a tenth
+#: faster (benchmarks/README.md, "Compiler options"). Elsewhere (a walk's loop over
+#: its steps) the hoisting is what makes a program fast: XLA's defaults. Options
+#: apply to a top-level program only: a call the store passes by (traced
+#: arguments, the store turned off) compiles with XLA's defaults, to the same
+#: answers.
+LOOP_OPTIONS = {
     "xla_disable_hlo_passes": "while-loop-invariant-code-motion,simplify-while-loops"
 }
+#: Each program's XLA options by name (`cached`); absent: XLA's defaults.
+_OPTIONS: dict[str, dict] = {}
 
 
 def _lower_program(fn, static, in_tree, avals):
@@ -326,7 +331,7 @@ class ProgramStore:
         return self._store(name, lowered, out_shapes, path, start)
 
     def _store(self, name, lowered, out_shapes, path, start):
-        compiled = lowered.compile(COMPILER_OPTIONS)
+        compiled = lowered.compile(_OPTIONS.get(name))
         with self._lock:
             self.counts["compiled"] += 1
         _log.info(
@@ -351,16 +356,21 @@ STORE = ProgramStore()
 COUNTS = STORE.counts
 
 
-def cached(name, *, store=None):
+def cached(name, *, store=None, compiler_options=None):
     """Decorator: run `fn` (a pure JAX function of pytrees) from stored executables
     when called with concrete arguments; see `jaxwalk._cache`.
 
     **Arguments:** `name` (the program's name, the first part of its file name);
-    `store` (a `ProgramStore`; default: the process's `STORE`).
+    `store` (a `ProgramStore`; default: the process's `STORE`);
+    `compiler_options` (XLA options its executables are compiled with, e.g.
+    `LOOP_OPTIONS`; default: XLA's).
 
     The wrapped function keeps the plain one as `.uncached`; `.ahead(*args,
     **kwargs)` starts its compile in the background (`ProgramStore.ahead`).
     """
+
+    if compiler_options is not None:
+        _OPTIONS[name] = dict(compiler_options)
 
     def wrap(fn):
         @functools.wraps(fn)

@@ -6,7 +6,7 @@ import jax
 import jax.numpy as jnp
 
 from .._arguments import NO_GUESS
-from .._cache import cached
+from .._cache import LOOP_OPTIONS, cached
 from .._misc import nan_where
 from .._models._validate import rules_ok
 from .._outputs import FIRST_ORDER
@@ -118,7 +118,7 @@ def fail_where(gait, bad, code) -> Gait:
     )
 
 
-@cached("gait")
+@cached("gait", compiler_options=LOOP_OPTIONS)
 @eqx.filter_jit
 def _gait_program(model, x0, opts, strategy="auto"):
     return gait_at(model, x0, opts, strategy)
