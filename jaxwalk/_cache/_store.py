@@ -22,8 +22,8 @@ from ._key import call_key, file_name
 from ._lock import compile_lock
 
 __all__ = [
-    "LOOP_OPTIONS",
     "COUNTS",
+    "LOOP_OPTIONS",
     "STORE",
     "ProgramStore",
     "cache_dir",
@@ -67,9 +67,9 @@ def cache_enabled() -> bool:
 #: motion and while-loop simplifier run to a fixed point over every nested loop. The
 #: gait program nests the integrator's step and stage loops and the event's root
 #: find inside Newton's loop inside the attempts' loop; there the two passes cost
-#: as much as the rest of XLA's HLO work put together, for a program about a tenth
-#: faster (benchmarks/README.md, "Compiler options"). Elsewhere (a walk's loop over
-#: its steps) the hoisting is what makes a program fast: XLA's defaults. Options
+#: as much as the rest of XLA's HLO work put together and buy little run time
+#: (benchmarks/README.md, "Compiler options"). Elsewhere (a walk's loop over its
+#: steps) the hoisting is what makes a program fast: XLA's defaults. Options
 #: apply to a top-level program only: a call the store passes by (traced
 #: arguments, the store turned off) compiles with XLA's defaults, to the same
 #: answers.
