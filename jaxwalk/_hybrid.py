@@ -7,8 +7,8 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import jax.tree_util as jtu
-import optimistix as optx
 
+from ._event import EventNewton
 from ._mechanics import (
     accelerations,
     energy,
@@ -276,7 +276,7 @@ def _phase_event(model, phase, n, opts):
 
     return diffrax.Event(
         (main, fell),
-        root_finder=optx.Newton(rtol=opts.event_tol, atol=opts.event_tol),
+        root_finder=EventNewton(rtol=opts.event_tol, atol=opts.event_tol),
         direction=(model.guard_direction(phase), False),
     )
 

@@ -25,7 +25,7 @@ LAYERS = {
         "_distributions",
     ),
     1: ("_models",),
-    2: ("_presets", "_mechanics", "_newton", "_integrator"),
+    2: ("_presets", "_mechanics", "_newton", "_event", "_integrator"),
     3: ("_hybrid",),
     4: ("_arguments", "_stride"),
     5: ("_walk", "_simulate"),
