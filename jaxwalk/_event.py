@@ -8,7 +8,7 @@ import jax
 import jax.numpy as jnp
 import jax.tree_util as jtu
 import optimistix as optx
-from jaxtyping import Array, Int, PyTree, Scalar
+from jaxtyping import Array, PyTree, Scalar
 
 __all__ = ["EventNewton"]
 
@@ -16,7 +16,6 @@ __all__ = ["EventNewton"]
 class _EventState(eqx.Module):
     f: PyTree[Array]
     diff: Scalar
-    step: Int[Array, ""]
 
 
 class EventNewton(optx.AbstractRootFinder):
@@ -48,11 +47,10 @@ class EventNewton(optx.AbstractRootFinder):
         return _EventState(
             f=jtu.tree_map(lambda s: jnp.full(s.shape, jnp.inf, s.dtype), f_struct),
             diff=jnp.full(jnp.shape(y), jnp.inf, jnp.result_type(y)),
-            step=jnp.asarray(0),
         )
 
     def step(self, fn, y, args, options: dict[str, Any], state, tags):
-        del tags
+        del state, tags
         fx, lin_fn, aux = jax.linearize(lambda t: fn(t, args), y, has_aux=True)
         f = jtu.tree_leaves(fx)
         j = jtu.tree_leaves(lin_fn(jnp.ones_like(y)))
@@ -64,7 +62,7 @@ class EventNewton(optx.AbstractRootFinder):
             new_y = jnp.clip(new_y, min=lower)
         if upper is not None:
             new_y = jnp.clip(new_y, max=upper)
-        return new_y, _EventState(f=fx, diff=y - new_y, step=state.step + 1), aux
+        return new_y, _EventState(f=fx, diff=y - new_y), aux
 
     def terminate(self, fn, y, args, options, state, tags):
         del fn, args, options, tags
