@@ -77,49 +77,10 @@ def section_to_state(model, x):
     return model.state_from_section(x)
 
 
-def _by_phase(model, phase, fn, *args):
-    """`fn(phase, *args)`. A Python int `phase` calls it directly; for a traced one
-    (the phases' shared solve) every phase's `fn` runs and `phase` selects.
-
-    Selecting, not `lax.switch`: these are a right-hand side, a guard, a norm, a
-    few operations each, called at every stage of every step, where XLA's
-    conditional on the CPU costs more than the other phases' arithmetic. (Their
-    values at the wrong phase's state are discarded, and only forward-mode
-    derivatives are taken, so a non-finite one there does no harm.)"""
-    if isinstance(phase, int):
-        return fn(phase, *args)
-    outs = [fn(k, *args) for k in range(model.n_phases)]
-    return jtu.tree_map(lambda *leaves: jax.lax.select_n(phase, *leaves), *outs)
-
-
-def _unpad(model, phase, y, width):
-    """`(q, q̇)` of `phase` (a Python int) from a state `y = (q, q̇)` whose halves are
-    `width` long, the coordinates first and zeros after them."""
-    n = model.n_dof_per_phase[phase]
-    return y[:n], y[width : width + n]
-
-
-def _pad(v, width):
-    """`v` with zeros after it to `width` entries."""
-    extra = width - v.shape[0]
-    return v if extra == 0 else jnp.concatenate([v, jnp.zeros(extra, v.dtype)])
-
-
-def _join(q, qd, width):
-    """The state `(q, q̇)`, each half padded to `width` (`_unpad`'s inverse)."""
-    return jnp.concatenate([_pad(q, width), _pad(qd, width)])
-
-
-def _vector_field(model, phase, width):
-    """`(t, y, args) -> ẏ` of `phase` on states of halves `width` long (`_unpad`);
-    zero on the padding."""
-
-    def at(k, y):
-        q, qd = _unpad(model, k, y, width)
-        return _join(qd, accelerations(model, k, q, qd), width)
-
+def _vector_field(model, phase, n):
     def vf(t, y, args):
-        return _by_phase(model, phase, at, y)
+        q, qd = y[:n], y[n:]
+        return jnp.concatenate([qd, accelerations(model, phase, q, qd)])
 
     return vf
 
@@ -205,7 +166,7 @@ class _LowestPoint(diffrax.AbstractWrappedSolver):
 
     solver: diffrax.AbstractSolver
     height: Callable
-    lift_off: jax.Array | bool
+    lift_off: bool = eqx.field(static=True)
 
     def __init__(self, solver, height, lift_off):
         # `ForwardMode` gives a Runge-Kutta solver `scan_kind="lax"` (for forward-mode
@@ -246,10 +207,10 @@ class _LowestPoint(diffrax.AbstractWrappedSolver):
     # t1, c1, ċ1), the bracket's lower end, last start (t, c, ċ)]`.
     def _start(self, t, y):
         c, cd = self.height(y)
-        # At the lift-off the foot leaves the ground: rising, whatever the round-off
-        # in its rate says.
-        later = (t > 0) | jnp.logical_not(self.lift_off)
-        cd = jnp.where(later, cd, jnp.maximum(cd, 0.0))
+        if self.lift_off:
+            # At the lift-off the foot leaves the ground: rising, whatever the
+            # round-off in its rate says.
+            cd = jnp.where(t > 0, cd, jnp.maximum(cd, 0.0))
         return jnp.stack([jnp.asarray(t, c.dtype), c, cd])
 
     def init(self, terms, t0, t1, y0, args):
@@ -298,16 +259,7 @@ class _PhaseEnd(eqx.Module):
     lowest: tuple
 
 
-def _guard(model, phase, y, width):
-    """The guard of `phase` at the state `y` (halves `width` long, `_unpad`)."""
-
-    def at(k, y_):
-        return model.guard(k, *_unpad(model, k, y_, width))
-
-    return _by_phase(model, phase, at, y)
-
-
-def _phase_event(model, phase, width, opts):
+def _phase_event(model, phase, n, opts):
     """The phase's `diffrax.Event`: its guard's down-crossing, or the stance leg
     lying flat."""
 
@@ -315,7 +267,7 @@ def _phase_event(model, phase, width, opts):
     # `(y, ẏ)` in the augmented solve.
     def main(t, y, args, **kwargs):
         y = y[0] if isinstance(y, tuple) else y
-        return _guard(model, phase, y, width)
+        return model.guard(phase, y[:n], y[n:])
 
     def fell(t, y, args, **kwargs):
         # The stance leg parallel to the slope: the walker lies on the ground.
@@ -325,37 +277,20 @@ def _phase_event(model, phase, width, opts):
     return diffrax.Event(
         (main, fell),
         root_finder=EventNewton(rtol=opts.event_tol, atol=opts.event_tol),
-        direction=(_direction(model, phase), False),
+        direction=(model.guard_direction(phase), False),
     )
-
-
-def _direction(model, phase):
-    """The crossing that ends `phase` (`AbstractWalker.guard_direction`), for a
-    traced phase that of every phase (`_shared` checks that they agree)."""
-    return model.guard_direction(phase if isinstance(phase, int) else 0)
-
-
-def _no_event(model, phase):
-    """The `RESULTS` code of `phase` ending on no event."""
-
-    def code(k):
-        plan = model.impact_plan(k)
-        knee = plan is not None and not plan[1]
-        return RESULTS.no_knee_strike if knee else RESULTS.no_heel_strike
-
-    if isinstance(phase, int):
-        return code(phase)
-    out = code(0)
-    for k in range(1, model.n_phases):
-        out = RESULTS.where(phase == k, code(k), out)
-    return out
 
 
 def _phase_result(model, phase, sol):
     """The phase's `RESULTS` code from its diffrax solution."""
     hit, fall = sol.event_mask
     sol_result = RESULTS.promote(sol.result)
-    no_event = _no_event(model, phase)
+    plan = model.impact_plan(phase)
+    no_event = (
+        RESULTS.no_knee_strike
+        if plan is not None and not plan[1]
+        else RESULTS.no_heel_strike
+    )
     return RESULTS.where(
         hit,
         RESULTS.successful,
@@ -367,10 +302,10 @@ def _phase_result(model, phase, sol):
     )
 
 
-def _diffeqsolve(model, phase, width, opts, field, y0, height, controller, *, dense):
+def _diffeqsolve(model, phase, n, opts, field, y0, height, controller, *, dense):
     """`(solver, solution)`: the phase's diffrax solve of `field` from `y0` (its
-    state, halves `width` long, `_unpad`) to its event, the solver tracking the
-    swing foot's lowest point by `height`."""
+    state of `n` coordinates and their rates first) to its event, the solver
+    tracking the swing foot's lowest point by `height`."""
     solver = _LowestPoint(opts.solver, height, lift_off=phase == 0)
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(field),
@@ -380,7 +315,7 @@ def _diffeqsolve(model, phase, width, opts, field, y0, height, controller, *, de
         None,
         y0,
         stepsize_controller=controller,
-        event=_phase_event(model, phase, width, opts),
+        event=_phase_event(model, phase, n, opts),
         saveat=diffrax.SaveAt(t1=True, dense=dense, solver_state=True),
         adjoint=diffrax.ForwardMode(),
         max_steps=opts.max_steps,
@@ -389,50 +324,15 @@ def _diffeqsolve(model, phase, width, opts, field, y0, height, controller, *, de
     return solver, sol
 
 
-def _foot_height(model, phase, width, arc):
-    """`y -> (height, rate)` of the swing foot's lowest point (`_swing_foot`) at the
-    state `y` of `phase` (halves `width` long, `_unpad`)."""
-
-    def at(k, y):
-        return _swing_foot(model, k, *_unpad(model, k, y, width), *arc)
-
-    return lambda y: _by_phase(model, phase, at, y)
-
-
-def _controller(model, phase, width, opts, *, augmented):
-    """The phase's step-size controller. Its error norm sees what the phase's own
-    state would be: the state alone in an augmented solve (`(y, ẏ)`, not the
-    tangent), and without the padding of a shared solve (so its steps, and hence
-    `y`, are those of the phase's plain solve)."""
-    controller = opts.controller()
-    if not isinstance(controller, diffrax.PIDController):
-        return controller
-    norm = controller.norm
-    if not isinstance(phase, int):
-        inner = norm
-
-        def norm(y):
-            def at(k, y_):
-                return inner(jnp.concatenate(_unpad(model, k, y_, width)))
-
-            return _by_phase(model, phase, at, y)
-
-    if augmented:
-        state_norm = norm
-
-        def norm(z):
-            return state_norm(z[0])
-
-    if norm is controller.norm:
-        return controller
-    return eqx.tree_at(lambda c: c.norm, controller, norm)
-
-
 def _integrate_phase(model, phase, q, qd, opts, arc, *, dense) -> _PhaseEnd:
     """One continuous phase to its event, integrated as it stands (`_PhaseEnd`; the
     swing foot's lowest point is that of the arc `± arc` = `(cos, sin)`,
     `lowest_foot_point`). Derivatives of it differentiate the solver."""
     n = q.shape[0]
+
+    def height(y):
+        return _swing_foot(model, phase, y[:n], y[n:], *arc)
+
     solver, sol = _diffeqsolve(
         model,
         phase,
@@ -440,8 +340,8 @@ def _integrate_phase(model, phase, q, qd, opts, arc, *, dense) -> _PhaseEnd:
         opts,
         _vector_field(model, phase, n),
         jnp.concatenate([q, qd]),
-        _foot_height(model, phase, n, arc),
-        _controller(model, phase, n, opts, augmented=False),
+        height,
+        opts.controller(),
         dense=dense,
     )
     y = sol.ys[-1]
@@ -472,33 +372,23 @@ def _jvp(fn, primals, tangents):
     return jax.jvp(moved, [leaves[i] for i in live], [t_leaves[i] for i in live])
 
 
+def _state_norm(norm):
+    """A controller norm that sees the state `z[0]` only, not its tangent."""
+    return lambda z: norm(z[0])
+
+
 @eqx.filter_custom_jvp
-def _flow(phase, model, q, qd, opts, arc):
-    """`(t, q, q̇, result, lowest)` of one phase at its event. `phase`: a Python int,
-    or a traced one with `q`, `q̇` padded to the largest phase (`_shared`).
+def _flow(model, q, qd, opts, arc, *, phase):
+    """`(t, q, q̇, result, lowest)` of one phase at its event (`_integrate_phase`).
 
     Its derivative is that of the continuous flow (the variational equations,
     `_flow_jvp`), not of the solver's discretisation."""
-    width = q.shape[0]
-    solver, sol = _diffeqsolve(
-        model,
-        phase,
-        width,
-        opts,
-        _vector_field(model, phase, width),
-        jnp.concatenate([q, qd]),
-        _foot_height(model, phase, width, arc),
-        _controller(model, phase, width, opts, augmented=False),
-        dense=False,
-    )
-    y = sol.ys[-1]
-    lowest = solver.close(sol.solver_state, sol.ts[-1], y)
-    result = _phase_result(model, phase, sol)
-    return sol.ts[-1], y[:width], y[width:], result, lowest
+    end = _integrate_phase(model, phase, q, qd, opts, arc, dense=False)
+    return end.t, end.q, end.qd, end.result, end.lowest
 
 
 @_flow.def_jvp
-def _flow_jvp(primals, tangents):
+def _flow_jvp(primals, tangents, *, phase):
     """The tangent of the phase's end from one augmented solve.
 
     Along the phase the state's tangent `ẏ` obeys the variational equations
@@ -510,35 +400,34 @@ def _flow_jvp(primals, tangents):
     form `impact`, differentiated outside) this is the saltation matrix. The next
     phase starts its clock at zero from the post-impact state, so the `f⁺` term of
     the saltation matrix on a common time axis is not needed."""
-    phase, model, q, qd, opts, arc = primals
-    _, t_model, t_q, t_qd, _, _ = tangents
-    width = q.shape[0]
+    model, q, qd, opts, arc = primals
+    t_model, t_q, t_qd, _, _ = tangents
+    n = q.shape[0]
     zeros = jnp.zeros_like(q)
     y0 = jnp.concatenate([q, qd])
     ydot0 = jnp.concatenate(
         [zeros if t_q is None else t_q, zeros if t_qd is None else t_qd]
     )
-    field = _vector_field(model, phase, width)
+    field = _vector_field(model, phase, n)
 
     def augmented(t, z, args):
         y, ydot = z
         return _jvp(
-            lambda m, y_: _vector_field(m, phase, width)(t, y_, None),
+            lambda m, y_: _vector_field(m, phase, n)(t, y_, None),
             (model, y),
             (t_model, ydot),
         )
 
-    foot = _foot_height(model, phase, width, arc)
+    def height(z):
+        return _swing_foot(model, phase, z[0][:n], z[0][n:], *arc)
+
+    controller = opts.controller()
+    if isinstance(controller, diffrax.PIDController):
+        controller = eqx.tree_at(
+            lambda c: c.norm, controller, _state_norm(controller.norm)
+        )
     solver, sol = _diffeqsolve(
-        model,
-        phase,
-        width,
-        opts,
-        augmented,
-        (y0, ydot0),
-        lambda z: foot(z[0]),
-        _controller(model, phase, width, opts, augmented=True),
-        dense=False,
+        model, phase, n, opts, augmented, (y0, ydot0), height, controller, dense=False
     )
     t_end = sol.ts[-1]
     y, ydot = sol.ys[0][-1], sol.ys[1][-1]
@@ -546,7 +435,7 @@ def _flow_jvp(primals, tangents):
     f = field(t_end, y, None)
 
     def guard(m, y_):
-        return _guard(m, phase, y_, width)
+        return m.guard(phase, y_[:n], y_[n:])
 
     # The guard's rate along the flow and its change with the start and fields;
     # the fall's guard `cos y₀` likewise.
@@ -561,24 +450,21 @@ def _flow_jvp(primals, tangents):
     ydot = ydot + f * dt
     lowest = solver.close(sol.solver_state, t_end, (y, ydot))
     result = _phase_result(model, phase, sol)
-    out = (t_end, y[:width], y[width:], result, lowest)
-    none = jtu.tree_map(lambda _: None, result)
-    t_out = (dt, ydot[:width], ydot[width:], none, (None, None))
+    out = (t_end, y[:n], y[n:], result, lowest)
+    t_out = (dt, ydot[:n], ydot[n:], jtu.tree_map(lambda _: None, result), (None, None))
     return out, t_out
 
 
 def _solve_phase(model, phase, q, qd, opts, arc, *, dense) -> _PhaseEnd:
     """One continuous phase to its event (`_PhaseEnd`; the swing foot's lowest
     point is that of the arc `± arc` = `(cos, sin)`, `lowest_foot_point`).
-    `phase`: a Python int, or a traced one with `q`, `q̇` padded to the largest
-    phase (`_shared`).
 
     With `dense` (a trajectory to draw) or `Integrator(derivatives="solver")` it
     is `_integrate_phase`; otherwise `_flow`, whose derivatives are the
     variational ones, and `solution` is `None`."""
     if dense or opts.derivatives == "solver":
         return _integrate_phase(model, phase, q, qd, opts, arc, dense=dense)
-    t, q_end, qd_end, result, lowest = _flow(phase, model, q, qd, opts, arc)
+    t, q_end, qd_end, result, lowest = _flow(model, q, qd, opts, arc, phase=phase)
     return _PhaseEnd(
         t=t, q=q_end, qd=qd_end, result=result, solution=None, lowest=lowest
     )
@@ -629,76 +515,8 @@ def _impact_minimum(before, after, t):
     return jnp.where(kink, after[0], jnp.inf), jnp.where(kink, t, jnp.nan)
 
 
-def _shares_solve(model, dense):
-    """Whether the phases run as one shared solve (`_shared`): no trajectory to
-    keep, more than one phase, and one crossing direction for every guard
-    (diffrax's is static)."""
-    directions = {model.guard_direction(k) for k in range(model.n_phases)}
-    return not dense and model.n_phases > 1 and len(directions) == 1
-
-
-def _phase_by_phase(model, q, qd, opts, arc, *, dense):
-    """Each phase's start `(q, q̇)`, its `_PhaseEnd` and the state after its impact
-    (its end state where it ends without one), lists by phase: one solve per
-    phase."""
-    starts, ends, posts = [], [], []
-    for phase in range(model.n_phases):
-        starts.append((q, qd))
-        end = _solve_phase(model, phase, q, qd, opts, arc, dense=dense)
-        ends.append(end)
-        if model.impact_plan(phase) is None:
-            # The phase ends without an impact (e.g. a guard is armed).
-            q, qd = end.q, end.qd
-            posts.append((q, qd))
-            continue
-        nu, nud = impact(model, phase, end.q, end.qd)
-        posts.append((nu, nud))
-        q, qd = model.enter((phase + 1) % model.n_phases, nu, nud)
-    return starts, ends, posts
-
-
-def _shared(model, q, qd, opts, arc):
-    """`_phase_by_phase`'s lists from one solve shared by the phases: a `lax.scan`
-    over them whose state is padded to the largest phase's (`_unpad`), each
-    phase's right-hand side, guard, clearance and impact chosen by `lax.switch`.
-    One copy of diffrax's loop, event root find and variational rule to trace and
-    compile, instead of one per phase; the same steps, to round-off."""
-    n_phases, dofs = model.n_phases, model.n_dof_per_phase
-    width = max(dofs)
-
-    def impact_at(k, q_end, qd_end):
-        q_end, qd_end = q_end[: dofs[k]], qd_end[: dofs[k]]
-        if model.impact_plan(k) is None:
-            post = nxt = (q_end, qd_end)
-        else:
-            post = impact(model, k, q_end, qd_end)
-            nxt = model.enter((k + 1) % n_phases, *post)
-        return tuple(_pad(v, width) for v in (*post, *nxt))
-
-    def body(start, k):
-        end = _solve_phase(model, k, *start, opts, arc, dense=False)
-        t, q_end, qd_end, result, lowest = end.t, end.q, end.qd, end.result, end.lowest
-        nu, nud, q_next, qd_next = _by_phase(model, k, impact_at, q_end, qd_end)
-        return (q_next, qd_next), (start, (t, q_end, qd_end, result, lowest), (nu, nud))
-
-    start = (_pad(q, width), _pad(qd, width))
-    _, (starts, ends, posts) = jax.lax.scan(body, start, jnp.arange(n_phases))
-    out = ([], [], [])
-    for k in range(n_phases):
-        plan = model.impact_plan(k)
-        n, n_post = dofs[k], dofs[k] if plan is None else dofs[plan[0]]
-        t, q_end, qd_end, result, lowest = jtu.tree_map(lambda a, k=k: a[k], ends)
-        out[0].append((starts[0][k, :n], starts[1][k, :n]))
-        out[1].append(_PhaseEnd(t, q_end[:n], qd_end[:n], result, None, lowest))
-        out[2].append((posts[0][k, :n_post], posts[1][k, :n_post]))
-    return out
-
-
-def step(model, x, opts, *, dense=False, share=True):
-    """Run one step from the section state `x`; returns `(StepRecord, phase_solutions)`.
-
-    `share=False` solves phase by phase even where the phases could share one
-    solve (`_shared`; the same numbers to round-off, for checks)."""
+def step(model, x, opts, *, dense=False):
+    """Run one step from the section state `x`; returns `(StepRecord, phase_solutions)`."""
     # An absurd start (a diverging Newton iterate: non-finite, the stance leg past
     # horizontal, rates of many radians per natural time unit) is not integrated:
     # that overflows inside the event root finder. A harmless stand-in runs instead
@@ -726,16 +544,12 @@ def step(model, x, opts, *, dense=False, share=True):
     arc = (jnp.cos(arc), jnp.sin(arc))
     lowest = (jnp.asarray(jnp.inf), jnp.asarray(jnp.nan))
     foot_before = None
-    if share and _shares_solve(model, dense):
-        starts, ends, posts = _shared(model, q, qd, opts, arc)
-    else:
-        starts, ends, posts = _phase_by_phase(model, q, qd, opts, arc, dense=dense)
     for phase in range(model.n_phases):
-        (q, qd), end, (nu, nud) = starts[phase], ends[phase], posts[phase]
         if foot_before is not None:
             foot_after = _swing_foot(model, phase, q, qd, *arc)
             lowest = _lower(lowest, _impact_minimum(foot_before, foot_after, t_total))
         t_start = t_total
+        end = _solve_phase(model, phase, q, qd, opts, arc, dense=dense)
         q_end, qd_end = end.q, end.qd
         lowest = _lower(lowest, (end.lowest[0], t_start + end.lowest[1]))
         foot_before = _swing_foot(model, phase, q_end, qd_end, *arc)
@@ -750,6 +564,7 @@ def step(model, x, opts, *, dense=False, share=True):
         if plan is None:
             # The phase ends without an impact (e.g. a guard is armed).
             losses.append(jnp.asarray(0.0))
+            q, qd = q_end, qd_end
             continue
         post_phase, swap, _ = plan
         pts = model.points(phase, q_end)
@@ -768,6 +583,7 @@ def step(model, x, opts, *, dense=False, share=True):
                 RESULTS.foot_below_ground_at_knee_lock,
                 result,
             )
+        nu, nud = impact(model, phase, q_end, qd_end)
         w_pre, w_post = (
             energy_weights(model, phase),
             energy_weights(model, post_phase),
@@ -786,6 +602,8 @@ def step(model, x, opts, *, dense=False, share=True):
                 RESULTS.stance_foot_lifts,
                 result,
             )
+        next_phase = (phase + 1) % model.n_phases
+        q, qd = model.enter(next_phase, nu, nud)
     # The stance leg's angle is monotonic over a step (it rotates forward, rigid,
     # on its rolling foot), so its extremes are at the two heel strikes: the start
     # `x[0]` and the end, where the new stance leg mirrors it (`-section[0]`).

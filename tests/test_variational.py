@@ -36,7 +36,6 @@ import numpy as np
 import pytest
 
 import jaxwalk as jw
-from jaxwalk._hybrid import step
 from jaxwalk._outputs import FIRST_ORDER
 from jaxwalk._stride import flatten_fields, output_values, stride_power
 
@@ -155,32 +154,6 @@ def test_both_routes_match_central_differences_of_resolved_gaits(routes):
             noise = 1e-9 / steps[j]
             err = np.max(np.abs(exact[:, j] - fd[:, j]))
             assert err <= 1e-5 * np.max(np.abs(fd[:, j])) + noise, (name, route, j)
-
-
-# GB/T's phases differ in size (the shared solve pads the knee-locked one); the
-# compass walker's first phase ends without an impact.
-@pytest.mark.parametrize("routes", ["compass", "gbt"], indirect=True)
-def test_shared_solve_matches_phase_by_phase(routes):
-    # The phases' one shared solve against a solve per phase: the same arithmetic on
-    # the same steps, where XLA's fusion may change the last bit (and with it, now and
-    # then, whether a step is accepted: a change of the order of the 1e-11
-    # tolerance). Measured: 1e-12 of the largest entry; required 1e-9 of each
-    # column's.
-    model, z = routes["model"], routes["z"]
-    _, rebuild = flatten_fields(model)
-
-    def f(z):
-        m = rebuild(z[3:])
-        record, _ = step(m, z[:3], jw.Integrator(), share=False)
-        records = jax.tree_util.tree_map(lambda a: a[None], record)
-        return jnp.concatenate([record.section, output_values(m, records)])
-
-    shared, apart = routes["variational"], np.asarray(jax.jit(jax.jacfwd(f))(z))
-    assert np.all(np.isfinite(apart))
-    for j in range(shared.shape[1]):
-        scale = max(np.max(np.abs(apart[:, j])), 1e-12)
-        err = np.max(np.abs(shared[:, j] - apart[:, j]))
-        assert err <= 1e-9 * scale, (routes["name"], j, err / scale)
 
 
 # One walker suffices: the others run the same code.
