@@ -254,9 +254,9 @@ def sensitivity(
 
     out = _at_given_gait(model, guess, opts, at)
     if out is None:
-        # Where neither program is compiled yet (a first call), both compile side
-        # by side: the derivative program's (for a gait state shaped as `x0`)
-        # while the gait program's compiles and runs.
+        # Both programs compile (a first call) or load from the store side by
+        # side: the derivative program's (for a gait state shaped as `x0`) while
+        # the gait program's compiles or loads and runs.
         if as_strategy(strategy).compiled:
             solve_gait.ahead(model, x0, opts, strategy)
         gait_derivatives.ahead(model, x0, outputs, opts, as_plan("auto"), at_guess=True)

@@ -441,8 +441,8 @@ def test_stored_programs_carry_no_debug_info(tmp_path, monkeypatch):
 
 
 def test_a_program_compiled_ahead_is_the_one_called(tmp_path, monkeypatch):
-    # `ahead` traces in the caller's thread and compiles in another; the call
-    # waits for that compile rather than tracing or compiling again.
+    # `ahead` traces in the caller's thread and compiles (or loads) in another; the
+    # call waits for that rather than tracing, compiling or loading again.
     monkeypatch.setenv("JAXWALK_CACHE_DIR", str(tmp_path))
     traces = []
 
@@ -459,12 +459,20 @@ def test_a_program_compiled_ahead_is_the_one_called(tmp_path, monkeypatch):
     assert traces == [1] and _cache.COUNTS["compiled"] == compiled + 1
     np.testing.assert_allclose(out, np.sin(np.arange(4.0)) * 2.0, rtol=1e-6)
     assert len(list(_cache.cache_dir().glob("ahead-probe-*.jwx"))) == 1
-    # In memory, or stored: nothing to compile ahead.
+    # In memory, or stored: nothing to compile ahead. A stored one is loaded in
+    # another thread, and the call runs that entry (nothing traced or loaded again).
     assert not probe.ahead(jnp.zeros(4))
     for key in [k for k in _cache.STORE.memory if k[0] == "ahead-probe"]:
         del _cache.STORE.memory[key]
+    loaded = _cache.COUNTS["loaded"]
     assert not probe.ahead(jnp.zeros(4))
-    assert traces == [1]
+    for done in list(_cache.STORE._pending.values()):
+        done.wait()
+    assert [k for k in _cache.STORE.memory if k[0] == "ahead-probe"]
+    assert traces == [1] and _cache.COUNTS["loaded"] == loaded + 1
+    np.testing.assert_allclose(probe(jnp.arange(4.0)), out)
+    assert traces == [1] and _cache.COUNTS["loaded"] == loaded + 1
+    assert _cache.COUNTS["compiled"] == compiled + 1
 
 
 def test_sensitivity_compiles_ahead_the_programs_it_calls(gbt, monkeypatch):

@@ -8,6 +8,7 @@ import functools
 import os
 import pickle
 import secrets
+import threading
 
 import jax
 import jax.numpy as jnp
@@ -78,6 +79,9 @@ def strip_debug_info(lowered):
         return
 
 
+_BINDING = threading.Lock()
+
+
 @functools.cache
 def _bind_lapack(device):
     """Bind jaxlib's linear-algebra kernels for `device`'s platform, once a device.
@@ -116,7 +120,9 @@ def read(path):
     # `XLA_FLAGS=--xla_force_host_platform_device_count=N` gives several.
     by_id = {d.id: d for d in jax.devices()}
     devices = [by_id[i] for i in device_ids]
-    _bind_lapack(devices[0] if devices else jax.devices()[0])
+    # Once, even where two programs load side by side (`ProgramStore.ahead`).
+    with _BINDING:
+        _bind_lapack(devices[0] if devices else jax.devices()[0])
     compiled = serialize_executable.deserialize_and_load(
         payload, in_tree, out_tree, execution_devices=devices
     )

@@ -229,14 +229,15 @@ class ProgramStore:
     def ahead(self, name, fn, args, kwargs) -> bool:
         """Have program `name` ready for a later `call` with arguments of the same
         structure as `(args, kwargs)` (their values do not matter): where it is
-        neither in memory nor stored, trace and lower it now and compile it in a
-        background thread, so that the compiles of programs a caller needs one
-        after another overlap on several cores. `call` waits for it. Returns
-        whether a compile was started.
+        stored, load it in a background thread; where it is neither in memory nor
+        stored, trace and lower it now and compile it in a background thread. So
+        the loads and compiles of programs a caller needs one after another
+        overlap on several cores. `call` waits for it. Returns whether a compile
+        was started.
 
-        Only XLA's compile runs in the thread (it holds no JAX state and releases
-        the GIL); tracing stays in the caller's thread, under its x64 and error
-        modes."""
+        Only XLA's work runs in the thread (deserialising or compiling, which
+        hold no JAX state and release the GIL); tracing stays in the caller's
+        thread, under its x64 and error modes."""
         leaves, in_tree, static = _split(args, kwargs)
         if not cache_enabled() or _bypass(leaves):
             return False
@@ -249,25 +250,35 @@ class ProgramStore:
         file = file_name(key)
         path = None if file is None else self.folder / file
         if path is not None and path.is_file():
+            self._in_background(name, key, lambda: self._load(path))
             return False
         start = _begin(name, path)
         lowered, out_shapes = _lower_program(fn, static, in_tree, avals)
+        self._in_background(
+            name, key, lambda: self._finish(name, lowered, out_shapes, path, start)
+        )
+        return True
+
+    def _in_background(self, name, key, make):
+        """Run `make()` in a thread and keep the entry it returns for `key`;
+        `call` waits for it (`_wait`). A failure, or no entry (a corrupt file),
+        leaves `call` to load or compile the program itself, and to raise what it
+        raises."""
         done = threading.Event()
 
-        def compile_():
+        def run():
             try:
-                entry = self._finish(name, lowered, out_shapes, path, start)
-                with self._lock:
-                    self.memory[key] = entry
+                entry = make()
+                if entry is not None:
+                    with self._lock:
+                        self.memory[key] = entry
             except Exception:  # noqa: BLE001
-                # `call` then compiles it itself, and raises what it raises.
                 pass
             finally:
                 done.set()
 
         self._pending[key] = done
-        threading.Thread(target=compile_, name=f"jaxwalk-{name}", daemon=True).start()
-        return True
+        threading.Thread(target=run, name=f"jaxwalk-{name}", daemon=True).start()
 
     def _wait(self, key):
         done = self._pending.get(key)
