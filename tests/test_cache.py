@@ -379,19 +379,25 @@ _NOISE_ATOL = {
 
 def test_stored_program_equals_traced_program(gbt):
     # Same walker, same guess: the program from the cache (compiled once, with
-    # its `LOOP_OPTIONS`, and run from the executable) against the
-    # plain traced `eqx.filter_jit` path (XLA's default passes). The two order
-    # their floating-point operations differently, so they agree to round-off
-    # carried through Newton and the adaptive steps: the gait to ~1e-13, the
-    # multipliers (variational equations over ~500 steps) to 1.8e-12 relative;
-    # 1e-10 here, which still catches an option that changed what a program
-    # computes. The error measures and the interpolated clearance: `_NOISE_ATOL`.
+    # its `LOOP_OPTIONS`, and run from the executable) against the traced path
+    # (XLA's default passes). Inside a transformation (here `vmap` over the one
+    # guess) the arguments are tracers: the wrapper must hand them to the traced
+    # function, not to a stored executable, and store nothing. The two programs
+    # order their floating-point operations differently, so they agree to
+    # round-off carried through Newton and the adaptive steps: the gait to ~1e-13,
+    # the multipliers (variational equations over ~500 steps) to 1.8e-12
+    # relative; 1e-10 here, which still catches an option that changed what a
+    # program computes. The error measures and the interpolated clearance:
+    # `_NOISE_ATOL`. (A batch of one runs each loop as often as the single call.)
     with jax.enable_x64(True):
         args = prepare(gbt, None, 1, 1e-10, 40, jw.Integrator())
-        model, x0, opts = args.model, args.x0, args.opts
+        model, x0, opts = args.model, jnp.asarray(args.x0), args.opts
         stored = solve_gait(model, x0, opts)
-        traced = solve_gait.uncached(model, x0, opts)
-    assert _cache.cache_enabled()
+        before = dict(_cache.COUNTS)
+        batch = jax.vmap(lambda s: solve_gait(model, s, opts))(x0[None])
+    assert _cache.cache_enabled() and _cache.COUNTS == before
+    traced = jtu.tree_map(lambda x: x[0], batch)
+    assert abs(float(traced.speed) - 1.405416861576) < 1e-9
     leaves = jtu.tree_leaves_with_path(stored)
     for (path, a), b in zip(leaves, jtu.tree_leaves(traced), strict=True):
         a, b = np.asarray(a), np.asarray(b)
@@ -406,21 +412,6 @@ def test_stored_program_equals_traced_program(gbt):
             )
         else:
             np.testing.assert_array_equal(a, b, err_msg=jtu.keystr(path))
-
-
-def test_traced_calls_bypass_the_cache(gbt):
-    # Inside jit (here: vmap) the arguments are tracers: the wrapper must hand them
-    # to the traced function, not to a stored executable.
-    with jax.enable_x64(True):
-        args = prepare(gbt, None, 1, 1e-10, 40, jw.Integrator())
-        model, opts = args.model, args.opts
-        x0 = jnp.asarray(model.default_guess())
-        before = dict(_cache.COUNTS)
-        speeds = jax.vmap(lambda s: solve_gait(model, s, opts).speed)(
-            jnp.stack([x0, x0 * (1 + 1e-6)])
-        )
-    assert _cache.COUNTS["compiled"] == before["compiled"]
-    assert np.allclose(np.asarray(speeds), 1.405417, atol=1e-6)
 
 
 def test_stored_programs_carry_no_debug_info(tmp_path, monkeypatch):
