@@ -52,15 +52,18 @@ def _model(name):
 
 
 def _joint(model, integrator):
-    """The compiled joint map `z = (x, fields) -> (P(x), outputs)` and its Jacobian."""
+    """The joint map `z = (x, fields) -> (P(x), outputs)` with its Jacobian, as one
+    compiled program `z -> (Jacobian, value)` (the value is the Jacobian's primal:
+    one program serves the derivatives and the differences)."""
     flat, rebuild = flatten_fields(model)
 
     def f(z):
         m = rebuild(z[3:])
         xk, records = stride_power(m, z[:3], 1, integrator)
-        return jnp.concatenate([xk, output_values(m, records)])
+        y = jnp.concatenate([xk, output_values(m, records)])
+        return y, y
 
-    return jax.jit(f), jax.jit(jax.jacfwd(f)), np.asarray(flat)
+    return jax.jit(jax.jacfwd(f, has_aux=True)), np.asarray(flat)
 
 
 def _fixed_point_derivatives(jac):
@@ -76,17 +79,17 @@ def routes(request):
     name = request.param
     model = _model(name)
     gait = jw.find_gait(model)
-    f, jf, flat = _joint(model, jw.Integrator())
-    _, jf_solver, _ = _joint(model, jw.Integrator(derivatives="solver"))
+    jf, flat = _joint(model, jw.Integrator())
+    jf_solver, _ = _joint(model, jw.Integrator(derivatives="solver"))
     z = np.concatenate([np.asarray(gait.state), flat])
     return dict(
         name=name,
         model=model,
         gait=gait,
-        f=f,
+        f=lambda z: jf(z)[1],
         z=z,
-        variational=np.asarray(jf(z)),
-        solver=np.asarray(jf_solver(z)),
+        variational=np.asarray(jf(z)[0]),
+        solver=np.asarray(jf_solver(z)[0]),
     )
 
 
