@@ -245,7 +245,9 @@ def animate(
             -np.tan(fr.slope) * (hip[:, 0].max() + 0.8 * L) - 0.1 * L,
             hip[:, 1].max() + 0.2 * L,
         )
-    title = ax.set_title("")
+    # At a set height: placed automatically, the title is laid out again against
+    # the tick labels in every frame (a third of a frame's drawing).
+    title = ax.set_title("", y=1.0)
     drawn = []
 
     def draw(i):
@@ -261,14 +263,22 @@ def animate(
         title.set_text(f"t = {fr.t[i] - fr.t[0]:.2f} s, step {step + 1}")
         return drawn
 
-    anim = animation.FuncAnimation(
-        fig, draw, frames=len(fr), interval=1000.0 / fps, blit=False
-    )
     if path is not None:
         writer = (
             animation.PillowWriter(fps=fps)
             if suffix == ".gif"
             else animation.FFMpegWriter(fps=fps)
         )
-        anim.save(path, writer=writer, dpi=dpi)
+        # Each frame drawn once, as the writer grabs it (`FuncAnimation.save`
+        # draws every frame twice: to show it, then to grab it).
+        with writer.saving(fig, path, dpi):
+            for i in range(len(fr)):
+                draw(i)
+                writer.grab_frame()
+    anim = animation.FuncAnimation(
+        fig, draw, frames=len(fr), interval=1000.0 / fps, blit=False
+    )
+    # Rendered (to `path`): no "deleted without rendering" warning for a caller
+    # who only wanted the file (as `FuncAnimation.save` marks it).
+    anim._draw_was_started = path is not None
     return anim

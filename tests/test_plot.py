@@ -1,8 +1,10 @@
 """Plots and films: smoke tests with the Agg backend, and checks that the drawn
 geometry is the simulated one."""
 
+import gc
 import json
 import shutil
+import warnings
 
 import matplotlib
 
@@ -25,7 +27,13 @@ def _close_figures():
 
 def test_gif_has_one_frame_per_sample_time(tmp_path, gbt, gbt_film):
     path = tmp_path / "walk.gif"
-    jw.plot.animate(gbt_film, gbt, path, fps=10)
+    # A caller who keeps only the file is not warned that the returned
+    # animation was never rendered: it was, frame by frame, into the file.
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        jw.plot.animate(gbt_film, gbt, path, fps=10)
+        gc.collect()
+    assert not [w for w in caught if "without rendering" in str(w.message)]
     fr = jw.plot.frames(gbt_film, gbt, fps=10)
     duration = float(np.nanmax(gbt_film.t))
     assert len(fr) == int(np.floor(duration * 10)) + 1
