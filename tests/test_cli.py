@@ -162,7 +162,6 @@ def test_console_script_reuses_stored_programs(tmp_path, garcia_gait):
     assert [r.returncode for r in runs] == [0, 0], runs[0].stderr
     assert runs[0].stdout == runs[1].stdout
     assert json.loads(runs[0].stdout)["result"] == "verified"
-    first = runs[0].stdout
     # Nothing compiled: a compile would have stored a program beside the copies.
     assert sorted(p.name for p in (tmp_path / "programs").iterdir()) == copied
     cache = [sys.executable, "-m", "jaxwalk", "cache"]
@@ -188,14 +187,19 @@ def test_console_script_reuses_stored_programs(tmp_path, garcia_gait):
     assert not list((tmp_path / "programs").glob("*.jwx"))
     # A user who turns on JAX's own persistent compilation cache: it serves the
     # second run, and jaxwalk's store stands aside (jaxlib 0.10.2 failed loading
-    # executables from both in one process).
+    # executables from both in one process). (A short walk: its program compiles
+    # in a fraction of the gait program's time.)
     env["JAX_COMPILATION_CACHE_DIR"] = str(tmp_path / "xla")
+    garcia = "0.2003109004483,-0.19983247293,-0.18400947296"
+    walk = [*argv[:3], "walk", "--model", "simplest", "--steps", "6", "--json"]
+    walk += ["--guess", garcia]
     runs = [
-        subprocess.run(argv, env=env, capture_output=True, text=True, timeout=300)
+        subprocess.run(walk, env=env, capture_output=True, text=True, timeout=300)
         for _ in range(2)
     ]
     assert [r.returncode for r in runs] == [0, 0], runs[1].stderr
-    assert runs[0].stdout == runs[1].stdout == first
+    assert runs[0].stdout == runs[1].stdout
+    assert json.loads(runs[0].stdout)["steps_walked"] == 6
     assert not list((tmp_path / "programs").glob("*.jwx"))
     assert any((tmp_path / "xla").iterdir())
     info = subprocess.run(cache, env=env, capture_output=True, text=True)
