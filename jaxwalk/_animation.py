@@ -245,8 +245,8 @@ def animate(
             -np.tan(fr.slope) * (hip[:, 0].max() + 0.8 * L) - 0.1 * L,
             hip[:, 1].max() + 0.2 * L,
         )
-    # At a set height: placed automatically, the title is laid out again against
-    # the tick labels in every frame (a third of a frame's drawing).
+    # At a set height: placed automatically, the title would be laid out again
+    # against the moving tick labels in every frame.
     title = ax.set_title("", y=1.0)
     drawn = []
 
