@@ -24,6 +24,7 @@ from dataclasses import replace
 
 import equinox as eqx
 import jax
+import jax.numpy as jnp
 import jax.tree_util as jtu
 import numpy as np
 import optimistix as optx
@@ -31,11 +32,13 @@ from jaxtyping import ArrayLike, Float
 
 from ._arguments import NO_GUESS, prepare, raise_if_failed
 from ._config import entry_point
-from ._gait import Gait, solve_gait
+from ._gait import Gait, gait_derivatives, solve_gait
 from ._integrator import Integrator
 from ._models import AbstractWalker
+from ._outputs import FIRST_ORDER
 from ._simulate import Simulation
-from ._strategies import STRATEGIES, Found, Strategy, as_strategy
+from ._strategies import STRATEGIES, Found, Strategy, as_plan, as_strategy
+from ._stride import flat_tangent, flatten_fields
 from ._walk import walk
 
 __all__ = [
@@ -43,6 +46,7 @@ __all__ = [
     "WalkStarts",
     "closest_returns",
     "credit_walk",
+    "differentiable_gait",
     "find_gait",
     "is_traced",
     "solve_with_strategy",
@@ -246,6 +250,11 @@ def find_gait(
       gait's float fields are NaN.
 
     **Returns:** a [`Gait`][jaxwalk.Gait]. Float64 is used inside whatever the global JAX setting.
+    Its `state`, first-order outputs and `spectral_radius` are differentiable in
+    `model` (`jax.grad`, `jax.jvp`, `jax.jacfwd`; with x64 on), by the implicit
+    function theorem at the gait. Taken outside any `jit`/`vmap`, a derivative runs
+    the stored gait program and `sensitivity`'s stored derivative programs, and
+    compiles nothing else.
 
     **Raises:** `ValueError` for a bad `period`, `guess` or `strategy`;
     `RuntimeError` with the failure's message if `throw=True` and no verified gait
@@ -257,7 +266,79 @@ def find_gait(
     def solve(m, x, p, plan):
         return solve_gait(m, x, replace(opts, period=p), plan), None
 
-    gait, _ = solve_with_strategy(model, x0, opts, strategy, solve)
+    if is_traced(model) and not is_traced(x0):
+        gait = differentiable_gait(model, x0, opts, strategy, solve)
+    else:
+        gait, _ = solve_with_strategy(model, x0, opts, strategy, solve)
     if throw:
         gait = raise_if_failed(gait)
     return gait
+
+
+def differentiable_gait(model, x0, opts, strategy, solve) -> Gait:
+    """`solve_with_strategy`'s `Gait` for a traced `model`, with the implicit rule
+    for its derivative taken in the calls that can serve it concretely.
+
+    A `jax.grad`, `jax.jvp` or `jax.jacfwd` taken outside any `jit`/`vmap` hands
+    the rule concrete primals: it runs the stored gait program (the walk fallback
+    included) and the stored derivative programs at its state (`sensitivity`'s,
+    first-order and spectral radius), and the tangent is their matrix times the
+    fields' tangent (linear, so reverse mode transposes it). Nothing is traced
+    or compiled beyond those. Under a caller's `jit` or `vmap` the primals are
+    traced, and the derivative is that of the traced gait program (`gait_point`'s
+    rule): the same implicit-function theorem, within the caller's program.
+
+    The tangent carries `state`, the first-order outputs and `spectral_radius`;
+    the other fields (the multipliers, the checks' numbers) carry none, as in
+    `gait_at`."""
+
+    def plain(m):
+        return solve_with_strategy(m, x0, opts, strategy, solve)[0]
+
+    @eqx.filter_custom_jvp
+    def gait_of(m):
+        return plain(m)
+
+    @gait_of.def_jvp
+    def _jvp(primals, tangents):
+        (m,), (t,) = primals, tangents
+        if is_traced(m):
+            t = flat_tangent(m, t)
+            flat, rebuild = flatten_fields(m)
+            return jax.jvp(lambda p: plain(rebuild(p)), (flat,), (t,))
+        gait = plain(m)
+        return gait, _gait_tangent(m, gait, flat_tangent(m, t), opts)
+
+    return gait_of(model)
+
+
+def _gait_tangent(model, gait, dp, opts) -> Gait:
+    """The tangent of the concrete `gait` of `model` along the flat field tangent
+    `dp` (`flatten_fields` order), from the stored derivative programs at its
+    state; zero in the fields `gait_at` gives no derivative."""
+    opts = replace(opts, period=gait.period)
+    plan = as_plan("auto")
+
+    def at(outputs):
+        return gait_derivatives(model, gait.state, outputs, opts, plan, at_guess=True)
+
+    first = at(FIRST_ORDER)
+    radius = at(("spectral_radius",)).gradients["spectral_radius"]
+
+    def dot(grad):
+        return flatten_fields(grad)[0] @ dp
+
+    moving = dict(
+        state=first.state @ dp,
+        spectral_radius=dot(radius),
+        **{o: dot(first.gradients[o]) for o in FIRST_ORDER},
+    )
+    zero = jtu.tree_map(
+        lambda a: jnp.zeros_like(a) if eqx.is_inexact_array(a) else None, gait
+    )
+    names = tuple(moving)
+    return eqx.tree_at(
+        lambda g: tuple(getattr(g, n) for n in names),
+        zero,
+        tuple(moving[n] for n in names),
+    )

@@ -3,36 +3,21 @@
 from dataclasses import replace
 
 import equinox as eqx
-import jax
-import jax.numpy as jnp
-import jax.tree_util as jtu
 import numpy as np
 import optimistix as optx
 from jaxtyping import Array, ArrayLike, Float
 
 from ._arguments import prepare, raise_if_failed
-from ._cache import cached
 from ._config import entry_point
 from ._find import is_traced, solve_with_strategy
-from ._gait import (
-    Gait,
-    fail_where,
-    gait_at,
-    gait_from_point,
-    joint_derivatives,
-    point_at,
-    solve_gait,
-)
+from ._gait import Gait, gait_derivatives, solve_gait
 from ._integrator import Integrator
-from ._misc import nan_where
 from ._models import AbstractWalker
 from ._outputs import FIRST_ORDER, GAIT, SENSITIVE, derivative_unit
-from ._results import RESULTS
 from ._simulate import Simulation
 from ._strategies import Strategy, as_plan, as_strategy
-from ._stride import flatten_fields
 
-__all__ = ["OUTPUTS", "Derivatives", "Sensitivity", "gait_derivatives", "sensitivity"]
+__all__ = ["OUTPUTS", "Sensitivity", "sensitivity"]
 
 #: Gait outputs that `sensitivity` differentiates, with their units.
 OUTPUTS = {q.name: q.label for q in SENSITIVE}
@@ -106,74 +91,6 @@ class Sensitivity(eqx.Module):
             return "\n".join(lines)
         except Exception:
             return eqx.Module.__repr__(self)
-
-
-class Derivatives(eqx.Module):
-    """What the sensitivity program hands back, per output name: `gradients` and
-    `elasticities` (model-shaped pytrees), `values` (scalars), all NaN without a
-    gait; and the `gait` they are taken at."""
-
-    gradients: dict
-    values: dict
-    elasticities: dict
-    gait: Gait
-
-
-@cached("sensitivity")
-@eqx.filter_jit
-def gait_derivatives(
-    model, x0, outputs, opts, strategy="auto", *, at_guess=False
-) -> Derivatives:
-    """`d output / d field` for each of `outputs` and the `Gait` from `x0`
-    (`SolveOptions` `opts`), in one program (`at_guess`: `x0` is a verified gait,
-    as in `gait_at`).
-
-    Forward mode over the fields through `gait_at`'s implicit rule: Newton runs once
-    (a primal value), the Jacobian of the stride over `(x, fields)` once, and each
-    field's tangent is a matrix product and a 3 × 3 solve. At a verified gait
-    (`at_guess`) the first-order outputs take that one pass directly."""
-    if at_guess and "spectral_radius" not in outputs:
-        grads, values, gait = _at_gait(model, x0, outputs, opts)
-    else:
-        radius = "spectral_radius" in outputs
-
-        def f(m):
-            gait = gait_at(
-                m, x0, opts, strategy, radius_tangent=radius, at_guess=at_guess
-            )
-            values = {o: getattr(gait, o) for o in outputs}
-            return values, (values, gait)
-
-        grads, (values, gait) = jax.jacfwd(f, has_aux=True)(model)
-    # Gradients that do not exist fail the gait with the reason; NaN where there
-    # is no gait (never a number with a failure code), and the elasticities, here
-    # rather than as eager operations after the call.
-    finite = jnp.all(
-        jnp.stack([jnp.all(jnp.isfinite(g)) for g in jtu.tree_leaves(grads)])
-    )
-    gait = fail_where(gait, ~finite, RESULTS.nonfinite_derivative)
-    grads, values = nan_where(gait.ok, (grads, values))
-    elasticities = {
-        o: jtu.tree_map(lambda g, p, v=values[o]: g * p / v, grads[o], model)
-        for o in outputs
-    }
-    return Derivatives(
-        gradients=grads, values=values, elasticities=elasticities, gait=gait
-    )
-
-
-def _at_gait(model, x, outputs, opts):
-    """`(gradients, values, gait)` of the first-order `outputs` at the verified
-    gait state `x`: the implicit rule's one forward pass, taken directly (what
-    `jax.jacfwd` of `gait_at` computes, without its per-field machinery)."""
-    joint = joint_derivatives(model, x, opts)
-    gait = gait_from_point(model, point_at(model, x, joint), opts, radius_tangent=False)
-    flat, rebuild = flatten_fields(model)
-    _, dv = joint.fixed_point(jnp.eye(flat.shape[0], dtype=flat.dtype))
-    rows = {o: FIRST_ORDER.index(o) for o in outputs}
-    grads = {o: rebuild(dv[i]) for o, i in rows.items()}
-    values = {o: getattr(gait, o) for o in outputs}
-    return grads, values, gait
 
 
 def _at_given_gait(model, guess, opts, at):

@@ -1,6 +1,9 @@
 """Implicit sensitivities against finite differences of whole re-solved gaits, and
 against exact scaling laws."""
 
+import logging
+
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -76,19 +79,26 @@ def test_other_outputs_match_finite_differences(gbt, gbt_gait, output):
 
 
 def test_vmap_over_16_slopes_matches_a_python_loop():
-    # find_gait and sensitivity batched over 16 slopes with throw=False, under jit:
+    # sensitivity batched over 16 slopes with throw=False, under jit:
     # each row equals the single (unbatched) call. Batched members take their own
     # adaptive steps (and extra masked Newton iterations); event times come from
     # Dopri8's dense interpolant, whose error (~1e-10 here) differs between step
     # sequences. So values agree to ~1e-9 relative and derivatives to ~1e-7, not
     # bit for bit.
+    # In the same program, `jax.grad` of `find_gait`'s speed: reverse mode through
+    # the traced gait program's implicit rule (`gait_point`, transposed), a
+    # second Newton solve a member, equal to the sensitivity's as closely.
     slopes = jnp.linspace(0.004, 0.0115, 16)
 
     def one(s):
         return jw.sensitivity(jw.SimplestWalker(s), "speed", throw=False)
 
-    batched = jax.jit(jax.vmap(one))(slopes)
+    def speed(s):
+        return jw.find_gait(jw.SimplestWalker(s), throw=False).speed
+
+    batched, rev = jax.jit(jax.vmap(lambda s: (one(s), jax.grad(speed)(s))))(slopes)
     assert np.all(np.asarray(jw.is_successful(batched.gait.result)))
+    assert np.allclose(rev, batched.gradient.slope, rtol=1e-6, atol=0)
     for i, s in enumerate(np.asarray(slopes)):
         single = one(float(s))
         assert np.allclose(batched.gait.state[i], single.gait.state, rtol=0, atol=1e-8)
@@ -111,24 +121,46 @@ def test_sensitivity_without_a_gait_is_nan_with_the_code():
     assert np.isnan(float(sens.value)) and np.isnan(float(sens.gradient.slope))
 
 
-def test_reverse_mode_equals_forward_mode_equals_sensitivity(
-    gbt, gbt_gait, gbt_speed_sensitivity
+def test_grad_and_jvp_at_top_level_run_the_stored_programs(
+    gbt, gbt_gait, gbt_speed_sensitivity, caplog
 ):
-    # `find_gait` outputs are differentiable in the model by the implicit rule of
-    # `gait_point` (a custom JVP whose tangent map is linear, so JAX transposes it):
-    # jax.grad (reverse), jax.jacfwd (forward) and `sensitivity` must agree to
-    # round-off (one set of Jacobians, three contractions).
+    # Outside any jit/vmap, `jax.grad`, `jax.jacfwd` and `jax.jvp` of a `find_gait`
+    # output hand its implicit rule concrete primals: it runs the stored gait
+    # program and `sensitivity`'s derivative programs at the gait, and contracts
+    # their Jacobians with the tangent (a linear map, which reverse mode
+    # transposes). So the three agree with `sensitivity` to round-off, and no gait
+    # program is traced or compiled for them (jvp(_gait_program) was, before).
     model = jw._arguments.canonical_model(gbt)
+    radius = jw.sensitivity(gbt, "spectral_radius", guess=gbt_gait)
 
     def speed(m):
         return jw.find_gait(m, guess=gbt_gait, throw=False).speed
 
-    # Both modes in one compiled program: the Newton solve and the rule's
-    # Jacobians are traced once for the two (126 against 198 CPU-s as two eager
-    # transformations, which compile a program each).
     with jax.enable_x64(True):
-        rev, fwd = jax.jit(lambda m: (jax.grad(speed)(m), jax.jacfwd(speed)(m)))(model)
+        caplog.set_level(logging.WARNING)
+        with jax.log_compiles(True):
+            rev = jax.grad(speed)(model)
+            fwd = jax.jacfwd(speed)(model)
+            tangent = jax.tree_util.tree_map(jnp.zeros_like, model)
+            tangent = eqx.tree_at(lambda m: m.slope, tangent, jnp.asarray(1.0))
+            _, dot = jax.jvp(
+                lambda m: jw.find_gait(m, guess=gbt_gait), (model,), (tangent,)
+            )
+    compiled = [r.getMessage() for r in caplog.records if "Compiling" in r.msg]
+    assert not [m for m in compiled if "gait" in m or "sensitivity" in m], compiled
     for name in FIELDS:
         s = float(getattr(gbt_speed_sensitivity.gradient, name))
         for other in (rev, fwd):
             assert abs(float(getattr(other, name)) - s) <= 1e-12 * (1 + abs(s)), name
+    r = float(radius.gradient.slope)
+    assert abs(float(dot.spectral_radius) - r) <= 1e-12 * (1 + abs(r))
+    assert float(dot.speed) == pytest.approx(float(rev.slope), rel=1e-12)
+    # dx*/d slope against central differences of re-solved gaits (relative step
+    # 1e-4: truncation ~1e-8 of the state's scale, the solves converged to 1e-12).
+    h = 1e-4 * float(gbt.slope)
+    up, down = (
+        jw.find_gait(eqx.tree_at(lambda m: m.slope, gbt, gbt.slope + d), guess=gbt_gait)
+        for d in (h, -h)
+    )
+    fd = (np.asarray(up.state) - np.asarray(down.state)) / (2 * h)
+    assert np.allclose(np.asarray(dot.state), fd, rtol=1e-6, atol=1e-6), (dot.state, fd)

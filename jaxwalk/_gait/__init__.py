@@ -4,7 +4,8 @@ differentiated.
 One concept a module: `_record` (the `Gait`), `_verify` (is a fixed point a
 gait?), `_attempts` (Newton, the deflated retries and the homotopy in one
 compiled loop), `_implicit` (the implicit-function rules for the derivatives),
-`_program` (the traceable `gait_at` and the stored gait program).
+`_program` (the traceable `gait_at` and the stored gait program), `_derivatives`
+(the stored derivative program).
 """
 
 from ._attempts import (
@@ -20,6 +21,7 @@ from ._attempts import (
     find_fixed_point,
     newton,
 )
+from ._derivatives import Derivatives, gait_derivatives
 from ._implicit import (
     GaitPoint,
     JointDerivatives,
@@ -42,6 +44,7 @@ __all__ = [
     "STALLED_RETRIES",
     "Attempt",
     "Deflation",
+    "Derivatives",
     "FixedPoint",
     "Gait",
     "GaitPoint",
@@ -50,6 +53,7 @@ __all__ = [
     "fail_where",
     "find_fixed_point",
     "gait_at",
+    "gait_derivatives",
     "gait_from_point",
     "gait_point",
     "joint_derivatives",

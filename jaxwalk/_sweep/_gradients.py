@@ -5,8 +5,8 @@ import jax.tree_util as jtu
 import numpy as np
 
 from .._batch import take
+from .._gait import gait_derivatives
 from .._outputs import FIRST_ORDER
-from .._sensitivity import gait_derivatives
 from .._strategies import as_plan
 from ._kernels import gradients_many
 

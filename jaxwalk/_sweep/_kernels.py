@@ -8,8 +8,7 @@ import numpy as np
 
 from .._batch import run_chunked, take
 from .._cache import cached
-from .._gait import solve_gait
-from .._sensitivity import gait_derivatives
+from .._gait import gait_derivatives, solve_gait
 from .._strategies import as_plan
 
 __all__ = ["solve_many", "gradients_many", "device_count", "round_up", "SERIAL_MAX"]
