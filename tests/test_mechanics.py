@@ -136,11 +136,19 @@ def test_lagrange_matches_newton_euler(model, phase):
     model = jw._arguments.canonical_model(model)
     n = model.n_dof_per_phase[phase]
     rng = np.random.default_rng(phase)
-    for _ in range(3):
-        q, qd = jnp.asarray(rng.normal(size=n) * 0.5), jnp.asarray(rng.normal(size=n))
+
+    # The three routes compiled, once a walker: op by op, each of their many small
+    # operations is dispatched (and compiled) on its own, 4x the time.
+    @jax.jit
+    def routes(q, qd):
         a = jw.accelerations(model, phase, q, qd)  # the integrator's route
         b = _newton_euler(model, phase, q, qd)
         c = jnp.linalg.solve(*_rows(_lagrange_rows, model, phase, q, qd))  # energies
+        return a, b, c
+
+    for _ in range(3):
+        q, qd = jnp.asarray(rng.normal(size=n) * 0.5), jnp.asarray(rng.normal(size=n))
+        a, b, c = routes(q, qd)
         if model.row_weights(phase) is None:  # (b knows no singular perturbation)
             assert np.max(np.abs(np.asarray(a - b))) < 1e-11 * (1 + np.max(np.abs(b)))
         assert np.max(np.abs(np.asarray(a - c))) < 1e-11 * (1 + np.max(np.abs(c)))

@@ -171,7 +171,9 @@ def test_a_gait_without_a_finite_derivative_says_so(garcia_gait):
     # The same stride map: the stride from the plain walker's gait returns to it.
     assert float(g.residual) < 1e-9
     assert np.all(np.isnan(g.multipliers)) and np.isnan(g.speed) and not g.stable
-    s = jw.sensitivity(kinked, guess=garcia_gait, throw=False)
+    # (Plain Newton after the derivative program: the walk fallback would compile
+    # a walk program for this class only to fail the same way.)
+    s = jw.sensitivity(kinked, guess=garcia_gait, strategy="newton", throw=False)
     assert s.gait.result == R.nonfinite_derivative, R[s.gait.result]
     assert np.isnan(s.value) and np.isnan(s.gradient.slope)
     with pytest.raises(RuntimeError, match="derivative is not finite"):

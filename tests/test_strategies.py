@@ -3,6 +3,7 @@ benchmarks/find_rate.py, seed 1), batched and not."""
 
 import dataclasses
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -332,13 +333,19 @@ def test_gbt_gait_reports_its_foot_arc(gbt, gbt_gait, gbt_film):
 
 
 def test_batched_hard_and_easy_walkers_give_per_point_strategies(gbt):
-    # Under vmap: the easy GB/T walker (Newton), the hard one (a retry) and the one
-    # lying down (a code): no exception, a strategy and a code per point.
-    models = [gbt, HARD, LYING]
+    # Under vmap: the easy GB/T walker (Newton), the hard one (a retry), the one
+    # lying down (a code) and one with a negative thigh mass: no exception, a
+    # strategy and a code per point. Inside vmap the parameter rules cannot raise:
+    # the broken one is `invalid_parameters` (whatever else failed: a broken rule
+    # is the first thing to report), never a silent success, and the valid points
+    # are unaffected. (`tree_at` builds it without `__check_init__`'s refusal.)
+    broken = eqx.tree_at(lambda m: m.thigh_mass, gbt, -gbt.thigh_mass)
+    models = [gbt, HARD, LYING, broken]
     starts = [
         np.asarray(gbt.default_guess()),
         HARD_START,
         np.asarray(LYING.default_guess()),
+        np.asarray(gbt.default_guess()),
     ]
     stacked = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *models)
 
@@ -346,8 +353,10 @@ def test_batched_hard_and_easy_walkers_give_per_point_strategies(gbt):
         return jw.find_gait(m, x, throw=False)
 
     gaits = jax.vmap(one)(stacked, jnp.asarray(np.stack(starts)))
-    assert np.asarray(gaits.ok).tolist() == [True, True, False]
+    assert np.asarray(gaits.ok).tolist() == [True, True, False, False]
     assert bool((gaits.result == jw.RESULTS.lies_down)[2])
+    assert bool((gaits.result == jw.RESULTS.invalid_parameters)[3])
+    assert np.isnan(float(gaits.speed[3])) and np.isfinite(float(gaits.speed[0]))
     single = jw.find_gait(HARD, HARD_START)
     # The hard walker needs a retry (not plain Newton); each point its own.
     assert single.strategy in (jw.Found.DEFLATED, jw.Found.CAUTIOUS)

@@ -1,8 +1,8 @@
-"""Bad parameters: a ValueError naming field, value and rule; a code under jit."""
+"""Bad parameters: a ValueError naming field, value and rule. (Under `vmap` they
+are a result code: tests/test_strategies.py's batched walkers.)"""
 
 import dataclasses
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -35,20 +35,6 @@ def test_compass_and_simplest_reject_unphysical_fields():
         jw.CompassWalker(leg_com=2.0)
     with pytest.raises(ValueError, match="slope"):
         jw.SimplestWalker(-1.6)
-
-
-def test_traced_invalid_parameters_become_a_result_code():
-    # Inside vmap the rules cannot raise; the point gets RESULTS.invalid_parameters
-    # (whatever else failed: a broken rule is the first thing to report), never a
-    # silent success, and the valid point is unaffected.
-    def solve(mass):
-        model = jw.CompassWalker(leg_mass=mass)
-        return jw.find_gait(model, throw=False)
-
-    gaits = jax.vmap(solve)(jnp.array([0.5, -0.5]))
-    assert bool(gaits.ok[0])
-    assert bool((gaits.result == jw.RESULTS.invalid_parameters)[1])
-    assert np.isnan(float(gaits.speed[1])) and np.isfinite(float(gaits.speed[0]))
 
 
 def test_leg_properties_parallel_axis_matches_the_derived_mass_matrix(gbt):
