@@ -334,12 +334,13 @@ def test_gbt_gait_reports_its_foot_arc(gbt, gbt_gait, gbt_film):
 
 def test_batched_hard_and_easy_walkers_give_per_point_strategies(gbt):
     # Under vmap: the easy GB/T walker (Newton), the hard one (a retry), the one
-    # lying down (a code) and one with a negative thigh mass: no exception, a
+    # lying down (a code) and one with a negative hip mass: no exception, a
     # strategy and a code per point. Inside vmap the parameter rules cannot raise:
-    # the broken one is `invalid_parameters` (whatever else failed: a broken rule
-    # is the first thing to report), never a silent success, and the valid points
-    # are unaffected. (`tree_at` builds it without `__check_init__`'s refusal.)
-    broken = eqx.tree_at(lambda m: m.thigh_mass, gbt, -gbt.thigh_mass)
+    # the broken one is `invalid_parameters` although its stride is nearly the
+    # GB/T walker's and Newton converges (a broken rule is the first thing to
+    # report), never a silent success, and the valid points are unaffected.
+    # (`tree_at` builds it without `__check_init__`'s refusal.)
+    broken = eqx.tree_at(lambda m: m.hip_mass, gbt, -0.01)
     models = [gbt, HARD, LYING, broken]
     starts = [
         np.asarray(gbt.default_guess()),
