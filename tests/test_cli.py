@@ -247,9 +247,12 @@ def test_short_walk_unwritable_out_and_version(capsys, tmp_path):
     data = json.loads(capsys.readouterr().out)
     assert data["steps_walked"] == 6 and data["attractor"] == "period-1"
     # Past the period doubling the same start does not repeat within the 3 kept
-    # steps: too short to say more (not "aperiodic").
+    # steps: too short to say more (not "aperiodic"). The film of those steps at 2
+    # frames a second (matplotlib draws each frame: tests/test_plot.py checks
+    # the frames themselves).
     gif = tmp_path / "short.gif"
-    assert main([*argv, garcia, "--set", "slope=0.0165", "--animate", str(gif)]) == 0
+    film = ["--set", "slope=0.0165", "--animate", str(gif), "--fps", "2"]
+    assert main([*argv, garcia, *film]) == 0
     res = capsys.readouterr()
     assert json.loads(res.out)["attractor"].startswith("too short to classify (3 steps")
     assert "(6 steps," in res.err  # and it films them
