@@ -138,7 +138,7 @@ def test_lagrange_matches_newton_euler(model, phase):
     rng = np.random.default_rng(phase)
 
     # The three routes compiled, once a walker: op by op, each of their many small
-    # operations is dispatched (and compiled) on its own, 4x the time.
+    # operations would be dispatched (and compiled) on its own.
     @jax.jit
     def routes(q, qd):
         a = jw.accelerations(model, phase, q, qd)  # the integrator's route

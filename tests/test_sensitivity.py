@@ -129,7 +129,8 @@ def test_grad_and_jvp_at_top_level_run_the_stored_programs(
     # program and `sensitivity`'s derivative programs at the gait, and contracts
     # their Jacobians with the tangent (a linear map, which reverse mode
     # transposes). So the three agree with `sensitivity` to round-off, and no gait
-    # program is traced or compiled for them (jvp(_gait_program) was, before).
+    # program is traced or compiled for them (the traced path compiles
+    # jvp(_gait_program)).
     model = jw._arguments.canonical_model(gbt)
     radius = jw.sensitivity(gbt, "spectral_radius", guess=gbt_gait)
 
