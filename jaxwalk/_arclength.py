@@ -6,11 +6,12 @@ A curve is the zero set of `F: R^(n+1) -> R^n` in scaled unknowns `y`. A problem
 
 - the predictor: the tangent `t`, the null vector of `∂F/∂y` oriented along the
   previous one (`null_tangent`), and the prediction `y + ds t`;
-- the corrector (`correct`): Newton (`optimistix.Newton`) on the bordered system
-  `[F(y); t · (y - y_pred)] = 0` from `y_pred`, which passes folds where a
-  parameter turns back, then `∂F/∂y` and the problem's record at the corrected
-  point, all in one compiled program per problem (which also evaluates a point
-  without correcting it: `evaluate`);
+- the corrector (`correct`): Newton (`optimistix.Newton`'s iteration and
+  termination) on the bordered system `[F(y); t · (y - y_pred)] = 0` from
+  `y_pred`, which passes folds where a parameter turns back, then `∂F/∂y` and the
+  problem's record at the corrected point, all in one compiled program per
+  problem, one loop whose last pass is the evaluation at the result (the program
+  also evaluates a point without correcting it: `evaluate`);
 - the step control (`follow`): a corrected point is accepted if it is verified and
   stayed near its prediction, else the step is halved; after an easy correction
   the next step grows.
@@ -22,7 +23,6 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optimistix as optx
 
 from ._cache import cached
 from ._results import is_successful
@@ -109,58 +109,91 @@ class Point(eqx.Module):
         return bool(self.converged) and bool(is_successful(self.record.result))
 
 
-class _Corrected(eqx.Module):
-    """The corrector's end point `y`, whether Newton `converged` there, and its
-    `steps`."""
-
-    y: jax.Array
-    converged: jax.Array
-    steps: jax.Array
-
-
 @cached("arclength-correct")
 @eqx.filter_jit
 def _correct(problem, y_pred, t, newton):
     """Newton on `[F(y); t · (y - y_pred)] = 0` from `y_pred` (or, where `newton` is
-    false, `y_pred` itself), then `∂F/∂y` and the record at the result."""
+    false, `y_pred` itself), then `∂F/∂y` and the record at the result.
 
-    def bordered(y, _):
-        f, _aux = problem.residual(y)
-        # A failed stride gives a finite residual with a zero derivative, so that
-        # Newton stops at a singular solve instead of iterating on NaN.
-        return jnp.concatenate([finite_residual(f), jnp.dot(t, y - y_pred)[None]])
+    `optimistix.Newton`'s iteration and Cauchy termination (a step below `tol`
+    relative to the new iterate, from a residual below `tol`), written as one loop
+    whose body evaluates `F`, `∂F/∂y` and the record at its iterate: the last
+    pass is the evaluation at the result, so the program holds one copy of the
+    problem's residual (a stride, or its Jacobian), not Newton's and a second."""
+    tol = problem.tol
 
-    def solve(y0):
-        tol = problem.tol
-        sol = optx.root_find(
-            bordered,
-            optx.Newton(rtol=tol, atol=tol),
-            y0,
-            max_steps=problem.newton_steps,
-            throw=False,
+    def evaluate(y):
+        def with_value(z):
+            f, aux = problem.residual(z)
+            return f, (f, aux)
+
+        jac, (f, aux) = jax.jacfwd(with_value, has_aux=True)(y)
+        return f, jac, aux
+
+    def body(c):
+        f, jac, aux = evaluate(c.y)
+        # A failed stride gives a finite residual with a zero derivative
+        # (`finite_residual`), so that Newton stops at a singular solve instead
+        # of iterating on NaN.
+        finite = jnp.isfinite(f)
+        f_b = jnp.concatenate([finite_residual(f), jnp.dot(t, c.y - y_pred)[None]])
+        j_b = jnp.concatenate([jnp.where(finite[:, None], jac, 0.0), t[None]])
+        step = jnp.linalg.solve(j_b, f_b)
+        y_new = c.y - step
+        small = jnp.max(jnp.abs(step) / (tol + tol * jnp.abs(y_new))) < 1
+        small = small & (jnp.max(jnp.abs(f_b)) / tol < 1)
+        steps = c.steps + jnp.where(c.last, 0, 1)
+        return _Loop(
+            y=jnp.where(c.last, c.y, y_new),
+            steps=steps,
+            converged=jnp.where(c.last, c.converged, small),
+            last=c.last | small | (steps >= problem.newton_steps),
+            done=c.last,
+            f=f,
+            jac=jac,
+            aux=aux,
         )
-        ok = (sol.result == optx.RESULTS.successful) & jnp.all(jnp.isfinite(sol.value))
-        return _Corrected(sol.value, ok, jnp.asarray(sol.stats["num_steps"], jnp.int32))
 
-    def hold(y0):
-        return _Corrected(y0, jnp.asarray(True), jnp.asarray(0, jnp.int32))
-
-    # (One program for both: only the branch taken runs.)
-    corrected = jax.lax.cond(newton, solve, hold, y_pred)
-    y, converged, steps = corrected.y, corrected.converged, corrected.steps
-
-    def with_value(z):
-        f, aux = problem.residual(z)
-        return f, (f, aux)
-
-    jac, (f, aux) = jax.jacfwd(with_value, has_aux=True)(y)
+    f_s, jac_s, aux_s = jax.eval_shape(evaluate, y_pred)
+    zeros = lambda tree: jax.tree_util.tree_map(  # noqa: E731
+        lambda s: jnp.zeros(s.shape, s.dtype), tree
+    )
+    init = _Loop(
+        y=y_pred,
+        steps=jnp.asarray(0, jnp.int32),
+        converged=jnp.asarray(False),
+        last=~newton,
+        done=jnp.asarray(False),
+        f=zeros(f_s),
+        jac=zeros(jac_s),
+        aux=zeros(aux_s),
+    )
+    out = jax.lax.while_loop(lambda c: ~c.done, body, init)
+    y = out.y
+    converged = jnp.where(newton, out.converged & jnp.all(jnp.isfinite(y)), True)
     return Point(
         y=y,
         converged=converged,
-        steps=steps,
-        jacobian=jac,
-        record=problem.record(y, f, jac, aux),
+        steps=out.steps,
+        jacobian=out.jac,
+        record=problem.record(y, out.f, out.jac, out.aux),
     )
+
+
+class _Loop(eqx.Module):
+    """The corrector's loop: the iterate `y`, Newton's `steps` so far, whether it
+    `converged`, whether this pass is the `last` (the evaluation at the result)
+    and the previous one was (`done`), and `F`, `∂F/∂y` and the residual's `aux`
+    at the last evaluation."""
+
+    y: jax.Array
+    steps: jax.Array
+    converged: jax.Array
+    last: jax.Array
+    done: jax.Array
+    f: jax.Array
+    jac: jax.Array
+    aux: object
 
 
 def _point(p):
