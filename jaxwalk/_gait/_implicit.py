@@ -208,11 +208,15 @@ def multiplier_derivatives(model, x, period, integrator):
     n = x.shape[0]
 
     def stride(y, fields):
-        return stride_steps(rebuild(fields), y, period, integrator)[0]
+        xk = stride_steps(rebuild(fields), y, period, integrator)[0]
+        return xk, xk
 
     def both(z):
+        # The stride and its Jacobian from one trace of the solve (its primal
+        # is the forward pass's own), not a second copy beside it.
         y, fields = z[:n], z[n:]
-        return jax.jacfwd(lambda y_: stride(y_, fields))(y), stride(y, fields)
+        jac, xk = jax.jacfwd(lambda y_: stride(y_, fields), has_aux=True)(y)
+        return jac, xk
 
     (djac, dstride), (jac, _) = jax.jacfwd(
         lambda z: ((out := both(z)), out), has_aux=True
