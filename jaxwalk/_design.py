@@ -36,7 +36,7 @@ from jaxtyping import ArrayLike, Float
 from ._arguments import canonical_model
 from ._axes import as_axis, compose, measure
 from ._config import entry_point
-from ._gait import Gait, multiplier_derivatives
+from ._gait import Gait, multiplier_derivatives, radius_gradient
 from ._integrator import Integrator
 from ._models import AbstractWalker
 from ._sensitivity import sensitivity
@@ -186,16 +186,6 @@ def stability_margins(jac, djac, max_radius):
         ]
     )
     return g, dg
-
-
-def radius_gradient(jac, djac):
-    """`d ρ / dp` `(k,)` of `ρ = max |λ(DP)|` (first-order eigenvalue perturbation,
-    `dλ = (V⁻¹ dDP V)_ii`); where a complex pair is largest, both have this
-    gradient."""
-    lam, v = np.linalg.eig(np.asarray(jac))
-    i = int(np.argmax(np.abs(lam)))
-    dlam = np.einsum("j,jkp,k->p", np.linalg.inv(v)[i], np.asarray(djac), v[:, i])
-    return np.real(np.conj(lam[i]) * dlam) / np.abs(lam[i])
 
 
 @dataclasses.dataclass

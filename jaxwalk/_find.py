@@ -32,12 +32,12 @@ from jaxtyping import ArrayLike, Float
 
 from ._arguments import NO_GUESS, prepare, raise_if_failed
 from ._config import entry_point
-from ._gait import Gait, gait_derivatives, solve_gait
+from ._gait import Gait, derivatives_at, solve_gait
 from ._integrator import Integrator
 from ._models import AbstractWalker
 from ._outputs import FIRST_ORDER
 from ._simulate import Simulation
-from ._strategies import STRATEGIES, Found, Strategy, as_plan, as_strategy
+from ._strategies import STRATEGIES, Found, Strategy, as_strategy
 from ._stride import flat_tangent, flatten_fields
 from ._walk import walk
 
@@ -317,13 +317,8 @@ def _gait_tangent(model, gait, dp, opts) -> Gait:
     `dp` (`flatten_fields` order), from the stored derivative programs at its
     state; zero in the fields `gait_at` gives no derivative."""
     opts = replace(opts, period=gait.period)
-    plan = as_plan("auto")
-
-    def at(outputs):
-        return gait_derivatives(model, gait.state, outputs, opts, plan, at_guess=True)
-
-    first = at(FIRST_ORDER)
-    radius = at(("spectral_radius",)).gradients["spectral_radius"]
+    first = derivatives_at(model, gait.state, (*FIRST_ORDER, "spectral_radius"), opts)
+    radius = first.gradients["spectral_radius"]
 
     def dot(grad):
         return flatten_fields(grad)[0] @ dp

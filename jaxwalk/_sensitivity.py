@@ -10,7 +10,13 @@ from jaxtyping import Array, ArrayLike, Float
 from ._arguments import prepare, raise_if_failed
 from ._config import entry_point
 from ._find import is_traced, solve_with_strategy
-from ._gait import Gait, gait_derivatives, solve_gait
+from ._gait import (
+    Gait,
+    derivatives_at,
+    gait_derivatives,
+    multiplier_derivatives,
+    solve_gait,
+)
 from ._integrator import Integrator
 from ._models import AbstractWalker
 from ._outputs import FIRST_ORDER, GAIT, SENSITIVE, derivative_unit
@@ -130,8 +136,9 @@ def sensitivity(
     finite differences and no unrolled Newton. Works under `jax.jit` and `jax.vmap`
     (with `throw=False`); `jax.grad` of a `find_gait` output gives the same numbers.
     Two compiled programs: `find_gait`'s, then the derivatives at its gait (no
-    Newton). A `Gait` guess that is already this walker's gait (its stride returns
-    it to within `tol`) skips the first.
+    Newton); the spectral radius (a second derivative of the stride map) adds the
+    multipliers' program, `fastest_stable`'s. A `Gait` guess that is already this
+    walker's gait (its stride returns it to within `tol`) skips the first.
 
     **Arguments:** `model`; `output`, one of [`OUTPUTS`][jaxwalk.OUTPUTS] (`"speed"`,
     `"slope_speed"`, `"step_time"`, `"step_length"`, `"froude"`,
@@ -153,21 +160,14 @@ def sensitivity(
 
     # The gait comes from the program `find_gait` runs; the derivatives from a
     # second, smaller one at its state (no Newton). A caller who has found the
-    # gait has compiled the first already. All first-order outputs share one
-    # derivative program; the spectral radius (a second derivative of the stride
-    # map) has its own.
+    # gait has compiled the first already. All outputs share the first-order
+    # derivative program; the spectral radius's gradient comes from the
+    # multipliers' program beside it (`derivatives_at`).
     def solve(m, x, p, plan):
         return solve_gait(m, x, replace(opts, period=p), plan), None
 
     def at(g):
-        return gait_derivatives(
-            model,
-            g.state,
-            outputs,
-            replace(opts, period=g.period),
-            as_plan("auto"),
-            at_guess=True,
-        )
+        return derivatives_at(model, g.state, outputs, replace(opts, period=g.period))
 
     out = _at_given_gait(model, guess, opts, at)
     if out is None:
@@ -176,7 +176,11 @@ def sensitivity(
         # the gait program's compiles or loads and runs.
         if as_strategy(strategy).compiled:
             solve_gait.ahead(model, x0, opts, strategy)
-        gait_derivatives.ahead(model, x0, outputs, opts, as_plan("auto"), at_guess=True)
+        gait_derivatives.ahead(
+            model, x0, FIRST_ORDER, opts, as_plan("auto"), at_guess=True
+        )
+        if output == "spectral_radius":
+            multiplier_derivatives.ahead(model, x0, opts.period, opts.integrator)
         gait, _ = solve_with_strategy(model, x0, opts, strategy, solve)
         if throw:
             gait = raise_if_failed(gait)

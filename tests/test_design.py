@@ -68,8 +68,12 @@ def test_stability_margins_are_the_jury_conditions():
 
 
 def test_multiplier_derivatives_give_the_radius_gradient(gbt, gbt_gait):
-    """dρ/d field from the derivative of DP along the fixed point (eigenvalue
-    perturbation) equals `sensitivity`'s (autodiff through the eigenvalues)."""
+    """The multipliers' program gives the gait's multipliers, and `sensitivity`'s
+    spectral-radius gradient is its eigenvalue perturbation (`radius_gradient`):
+    in concrete calls `sensitivity` runs that program (with the first-order one)
+    and no second-order program of its own. (Against central differences of
+    re-solved gaits: tests/test_sensitivity.py; the traced route under `jit`,
+    autodiff through the eigenvalues, there too.)"""
     jac, djac = multiplier_derivatives(gbt, gbt_gait.state, 1, jw.Integrator())
     np.testing.assert_allclose(
         np.sort_complex(np.linalg.eigvals(np.asarray(jac))),
@@ -80,7 +84,7 @@ def test_multiplier_derivatives_give_the_radius_gradient(gbt, gbt_gait):
         jw.sensitivity(gbt, "spectral_radius", guess=gbt_gait).gradient
     )
     np.testing.assert_allclose(
-        radius_gradient(jac, djac), np.asarray(want[0]), rtol=1e-6, atol=1e-8
+        radius_gradient(jac, djac), np.asarray(want[0]), rtol=1e-12, atol=1e-14
     )
 
 

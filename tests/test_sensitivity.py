@@ -10,6 +10,8 @@ import numpy as np
 import pytest
 
 import jaxwalk as jw
+from jaxwalk._arguments import prepare
+from jaxwalk._gait import derivatives_at
 
 from .helpers import field_derivative
 
@@ -76,6 +78,36 @@ def test_other_outputs_match_finite_differences(gbt, gbt_gait, output):
         fd = field_derivative(value, gbt, name, 1e-4)
         assert abs(exact - fd) <= 1e-5 * max(abs(fd), 1e-2), (output, name, exact, fd)
     assert abs(float(sens.value) - float(getattr(gbt_gait, attr))) < 1e-10
+
+
+def test_spectral_radius_gradient_under_jit_matches_finite_differences(garcia_gait):
+    # Under `jit` the radius's gradient comes from the traced derivative program
+    # (autodiff through the eigenvalues of the autodiff Jacobian); concrete calls
+    # take it from the multipliers' program (test_design.py). The simplest
+    # walker: the route is its class's, and its second-order program the
+    # smallest. Central differences on a relative step of 3e-3: the radius of a
+    # re-solved gait carries ~1e-9 of integration noise (its Jacobian's), which
+    # smaller steps amplify past 1e-5 (at 1e-4 the difference is off by 2e-5);
+    # here noise and truncation are each below 1e-5 (measured 1.4e-6).
+    walker = jw.SimplestWalker(0.009)
+    args = prepare(walker, garcia_gait, 1, 1e-10, 40, jw.Integrator(), None)
+
+    @jax.jit
+    def radius(m, x):
+        return derivatives_at(m, x, ("spectral_radius",), args.opts)
+
+    traced = radius(args.model, garcia_gait.state)
+    assert bool(traced.gait.ok)
+    rho = float(traced.values["spectral_radius"])
+    assert abs(rho - float(garcia_gait.spectral_radius)) < 1e-12
+    exact = float(traced.gradients["spectral_radius"].slope)
+    fd = field_derivative(
+        lambda m: jw.find_gait(m, guess=garcia_gait).spectral_radius,
+        walker,
+        "slope",
+        3e-3,
+    )
+    assert abs(exact - fd) <= 1e-5 * abs(fd), (exact, fd)
 
 
 def test_vmap_over_16_slopes_matches_a_python_loop():

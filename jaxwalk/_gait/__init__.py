@@ -5,7 +5,8 @@ One concept a module: `_record` (the `Gait`), `_verify` (is a fixed point a
 gait?), `_attempts` (Newton, the deflated retries and the homotopy in one
 compiled loop), `_implicit` (the implicit-function rules for the derivatives),
 `_program` (the traceable `gait_at` and the stored gait program), `_derivatives`
-(the stored derivative program).
+(the stored derivative program, and `derivatives_at`: the derivatives at a gait by
+the stored programs).
 """
 
 from ._attempts import (
@@ -21,7 +22,12 @@ from ._attempts import (
     find_fixed_point,
     newton,
 )
-from ._derivatives import Derivatives, gait_derivatives
+from ._derivatives import (
+    Derivatives,
+    derivatives_at,
+    gait_derivatives,
+    radius_gradient_at,
+)
 from ._implicit import (
     GaitPoint,
     JointDerivatives,
@@ -29,6 +35,7 @@ from ._implicit import (
     joint_derivatives,
     multiplier_derivatives,
     point_at,
+    radius_gradient,
     spectral_radius,
 )
 from ._program import fail_where, gait_at, gait_from_point, solve_gait
@@ -52,6 +59,7 @@ __all__ = [
     "Retry",
     "fail_where",
     "find_fixed_point",
+    "derivatives_at",
     "gait_at",
     "gait_derivatives",
     "gait_from_point",
@@ -60,6 +68,8 @@ __all__ = [
     "multiplier_derivatives",
     "newton",
     "point_at",
+    "radius_gradient",
+    "radius_gradient_at",
     "solve_gait",
     "spectral_radius",
     "verify_gait",

@@ -1,22 +1,30 @@
 """The stored derivative program: `d output / d field` of gait outputs, and of the
-fixed point itself, at a gait (or from a guess), from the implicit rules."""
+fixed point itself, at a gait (or from a guess), from the implicit rules; and
+`derivatives_at`, the stored programs' route at a gait."""
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import jax.tree_util as jtu
+import numpy as np
 from jaxtyping import Array, Float
 
 from .._cache import cached
 from .._misc import nan_where
 from .._outputs import FIRST_ORDER
 from .._results import RESULTS
+from .._strategies import as_plan
 from .._stride import flatten_fields
-from ._implicit import joint_derivatives, point_at
+from ._implicit import (
+    joint_derivatives,
+    multiplier_derivatives,
+    point_at,
+    radius_gradient,
+)
 from ._program import fail_where, gait_at, gait_from_point
 from ._record import Gait
 
-__all__ = ["Derivatives", "gait_derivatives"]
+__all__ = ["Derivatives", "derivatives_at", "gait_derivatives", "radius_gradient_at"]
 
 
 class Derivatives(eqx.Module):
@@ -94,3 +102,89 @@ def _at_gait(model, x, outputs, opts):
     grads = {o: rebuild(dv[i]) for o, i in rows.items()}
     values = {o: getattr(gait, o) for o in outputs}
     return grads, values, dx, gait
+
+
+def derivatives_at(model, x, outputs, opts) -> Derivatives:
+    """`gait_derivatives`' `Derivatives` of `outputs` at the verified gait state
+    `x` (`at_guess`), by the stored programs.
+
+    Called with concrete arguments, the spectral radius's gradient (a second
+    derivative of the stride map) comes from the multipliers' program
+    (`multiplier_derivatives`: `∂P/∂x` and its total derivative along the fixed
+    point) by eigenvalue perturbation (`radius_gradient`), beside the first-order
+    program's gait and `dx*/dp`: the programs `sensitivity` and `fastest_stable`
+    store anyway, so no third program compiles. Under `jit`/`vmap` (traced
+    arguments), `gait_derivatives`' own traced program, which differentiates the
+    eigenvalues by autodiff."""
+    plan = as_plan("auto")
+    traced = any(
+        isinstance(a, jax.core.Tracer) for a in jtu.tree_leaves((model, x, opts))
+    )
+    if traced or "spectral_radius" not in outputs:
+        return gait_derivatives(model, x, outputs, opts, plan, at_guess=True)
+    first = gait_derivatives(model, x, FIRST_ORDER, opts, plan, at_guess=True)
+    gait = first.gait
+    if bool(gait.ok):
+        radius, finite = radius_gradient_at(model, x, opts)
+        if not finite:
+            # (A NaN from a failed check inside the second-order pass, as in
+            # `gait_derivatives`: the gait fails with the reason.)
+            gait = fail_where(gait, True, RESULTS.nonfinite_derivative)
+    ok = bool(gait.ok)
+    if not ok:
+        radius = _like_fields(model, np.full(flatten_fields(model)[0].shape, np.nan))
+    value = gait.spectral_radius
+    grads = {
+        o: first.gradients[o] if o != "spectral_radius" else radius for o in outputs
+    }
+    values = {o: first.values[o] if o != "spectral_radius" else value for o in outputs}
+    elasticities = {
+        o: first.elasticities[o]
+        if o != "spectral_radius"
+        else _elasticity(radius, model, value)
+        for o in outputs
+    }
+    if not ok:
+        grads, values, elasticities = nan_where(False, (grads, values, elasticities))
+    return Derivatives(
+        gradients=grads,
+        values=values,
+        elasticities=elasticities,
+        state=first.state if ok else nan_where(False, first.state),
+        gait=gait,
+    )
+
+
+def radius_gradient_at(model, x, opts):
+    """`(dρ/d field, finite)` at the verified gait state `x`: the spectral radius's
+    gradient as a model-shaped pytree (NaN unless `finite`), from the multipliers'
+    program (`multiplier_derivatives`) by eigenvalue perturbation
+    (`radius_gradient`)."""
+    jac, djac = multiplier_derivatives(model, x, opts.period, opts.integrator)
+    jac, djac = np.asarray(jac), np.asarray(djac)
+    grad = np.full(djac.shape[-1], np.nan)
+    if np.all(np.isfinite(jac)) and np.all(np.isfinite(djac)):
+        grad = radius_gradient(jac, djac)
+    finite = bool(np.all(np.isfinite(grad)))
+    return _like_fields(model, grad if finite else np.full_like(grad, np.nan)), finite
+
+
+def _like_fields(model, flat):
+    """The `flatten_fields` vector `flat` (NumPy) as a model-shaped pytree of
+    arrays (`rebuild` without tracing JAX's unravel: no program to compile)."""
+    params, static = eqx.partition(model, eqx.is_inexact_array)
+    leaves, tree = jtu.tree_flatten(params)
+    out, i = [], 0
+    for a in leaves:
+        k = int(np.size(a))
+        out.append(jnp.asarray(flat[i : i + k].reshape(np.shape(a)), dtype=a.dtype))
+        i += k
+    return eqx.combine(jtu.tree_unflatten(tree, out), static)
+
+
+def _elasticity(grad, model, value):
+    """`d log output / d log field` (NumPy arithmetic, arrays back)."""
+    v = float(value)
+    return jtu.tree_map(
+        lambda g, p: jnp.asarray(np.asarray(g) * np.asarray(p) / v), grad, model
+    )

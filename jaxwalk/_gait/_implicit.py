@@ -5,6 +5,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import jax.tree_util as jtu
+import numpy as np
 import optimistix as optx
 from jaxtyping import Array, Float
 
@@ -27,6 +28,7 @@ __all__ = [
     "joint_derivatives",
     "multiplier_derivatives",
     "point_at",
+    "radius_gradient",
     "spectral_radius",
 ]
 
@@ -223,3 +225,14 @@ def multiplier_derivatives(model, x, period, integrator):
     )(jnp.concatenate([x, flat]))
     dx = jnp.linalg.solve(jnp.eye(n) - jac, dstride[:, n:])
     return jac, djac[:, :, n:] + jnp.einsum("ijk,kl->ijl", djac[:, :, :n], dx)
+
+
+def radius_gradient(jac, djac):
+    """`d ρ / dp` `(k,)` (NumPy) of `ρ = max |λ(DP)|` from `DP` `(3, 3)` and its
+    derivatives `(3, 3, k)` (`multiplier_derivatives`): first-order eigenvalue
+    perturbation, `dλ = (V⁻¹ dDP V)_ii`, what autodiff through the eigenvalues
+    computes. Where a complex pair is largest, both have this gradient."""
+    lam, v = np.linalg.eig(np.asarray(jac))
+    i = int(np.argmax(np.abs(lam)))
+    dlam = np.einsum("j,jkp,k->p", np.linalg.inv(v)[i], np.asarray(djac), v[:, i])
+    return np.real(np.conj(lam[i]) * dlam) / np.abs(lam[i])

@@ -5,9 +5,8 @@ import jax.tree_util as jtu
 import numpy as np
 
 from .._batch import take
-from .._gait import gait_derivatives
+from .._gait import radius_gradient_at
 from .._outputs import FIRST_ORDER
-from .._strategies import as_plan
 from ._kernels import gradients_many
 
 __all__ = ["grid_gradients"]
@@ -18,8 +17,9 @@ def grid_gradients(stacked, gait, ok, outputs, opts, batch_size, n_dev):
 
     First-order outputs: one batched (`vmap`) program over the verified points.
     The spectral radius (a second derivative of the stride map): point by point,
-    with the program `sensitivity(model, "spectral_radius", guess=gait)` uses;
-    XLA 0.10.2 crashed (SIGSEGV/SIGABRT) compiling its batched version.
+    from the multipliers' program, as `sensitivity(model, "spectral_radius",
+    guess=gait)` (`radius_gradient_at`); XLA 0.10.2 crashed (SIGSEGV/SIGABRT)
+    compiling a batched second-order program.
     """
     template = jtu.tree_map(lambda a: np.full(np.shape(a), np.nan), stacked)
     grads = dict.fromkeys(outputs, template)
@@ -40,16 +40,8 @@ def grid_gradients(stacked, gait, ok, outputs, opts, batch_size, n_dev):
         for o in first:
             grads[o] = _scatter(template, idx, g.gradients[o])
     if "spectral_radius" in outputs:
-        key = ("spectral_radius",)
         parts = [
-            gait_derivatives(
-                take(stacked, int(i)),
-                jnp.asarray(x),
-                key,
-                opts,
-                as_plan("auto"),
-                at_guess=True,
-            ).gradients["spectral_radius"]
+            radius_gradient_at(take(stacked, int(i)), jnp.asarray(x), opts)[0]
             for i, x in zip(idx, states, strict=True)
         ]
         part = jtu.tree_map(lambda *xs: np.stack([np.asarray(x) for x in xs]), *parts)
