@@ -133,7 +133,9 @@ def test_walk_and_bifurcation_commands(capsys, tmp_path):
     assert list(rows["attractor"])[1] == "period-2"
 
 
-def test_console_script_reuses_stored_programs(tmp_path, garcia_gait):
+def test_console_script_reuses_stored_programs(
+    tmp_path, garcia_gait, monkeypatch, capsys
+):
     """`python -m jaxwalk` (the console script) loads the gait program that another
     process stored (the test run's, for `garcia_gait`: a simplest walker, the
     class `--model simplest` runs) instead of compiling it, in each of two runs,
@@ -164,26 +166,30 @@ def test_console_script_reuses_stored_programs(tmp_path, garcia_gait):
     assert json.loads(runs[0].stdout)["result"] == "verified"
     # Nothing compiled: a compile would have stored a program beside the copies.
     assert sorted(p.name for p in (tmp_path / "programs").iterdir()) == copied
-    cache = [sys.executable, "-m", "jaxwalk", "cache"]
-    info = subprocess.run(cache, env=env, capture_output=True, text=True)
-    assert info.returncode == 0 and all(name in info.stdout for name in copied)
-    assert (
-        f"{len(copied)} program(s)" in info.stdout and "other builds" not in info.stdout
-    )
+    # The read-only and clearing subcommands in this process (the store's folder
+    # is read at each use).
+    monkeypatch.setenv("JAXWALK_CACHE_DIR", str(tmp_path))
+
+    def cache(*args):
+        code = main(["cache", *args])
+        return code, capsys.readouterr().out
+
+    code, info = cache()
+    assert code == 0 and all(name in info for name in copied)
+    assert f"{len(copied)} program(s)" in info and "other builds" not in info
     # A program another build stored (here a copy under another build tag): listed
     # as such, and `clear --stale` deletes it and nothing else.
     name, build, digest = Path(copied[0]).stem.rsplit("-", 2)
     other = f"{name}-{'0' * 8 if build != '0' * 8 else '1' * 8}-{digest}.jwx"
     shutil.copy(tmp_path / "programs" / copied[0], tmp_path / "programs" / other)
-    info = subprocess.run(cache, env=env, capture_output=True, text=True)
-    assert "1 of them" in info.stdout and "from other builds" in info.stdout
-    stale = [*cache, "clear", "--stale"]
-    clear = subprocess.run(stale, env=env, capture_output=True, text=True)
-    assert "removed 1 stored program(s) of other builds" in clear.stdout
+    _, info = cache()
+    assert "1 of them" in info and "from other builds" in info
+    _, clear = cache("clear", "--stale")
+    assert "removed 1 stored program(s) of other builds" in clear
     assert sorted(p.name for p in (tmp_path / "programs").iterdir()) == copied
-    clear = subprocess.run([*cache, "clear"], env=env, capture_output=True, text=True)
-    assert clear.returncode == 0
-    assert f"removed {len(copied)} stored program" in clear.stdout
+    code, clear = cache("clear")
+    assert code == 0
+    assert f"removed {len(copied)} stored program" in clear
     assert not list((tmp_path / "programs").glob("*.jwx"))
     # A user who turns on JAX's own persistent compilation cache: it serves the
     # second run, and jaxwalk's store stands aside (jaxlib 0.10.2 failed loading
@@ -202,6 +208,7 @@ def test_console_script_reuses_stored_programs(tmp_path, garcia_gait):
     assert json.loads(runs[0].stdout)["steps_walked"] == 6
     assert not list((tmp_path / "programs").glob("*.jwx"))
     assert any((tmp_path / "xla").iterdir())
+    cache = [sys.executable, "-m", "jaxwalk", "cache"]
     info = subprocess.run(cache, env=env, capture_output=True, text=True)
     assert "JAX's compilation cache is on" in info.stdout
 
