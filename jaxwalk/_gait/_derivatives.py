@@ -132,7 +132,7 @@ def derivatives_at(model, x, outputs, opts) -> Derivatives:
             gait = fail_where(gait, True, RESULTS.nonfinite_derivative)
     ok = bool(gait.ok)
     if not ok:
-        radius = _like_fields(model, np.full(flatten_fields(model)[0].shape, np.nan))
+        radius = _like_fields(model, np.nan)
     value = gait.spectral_radius
     grads = {
         o: first.gradients[o] if o != "spectral_radius" else radius for o in outputs
@@ -162,29 +162,31 @@ def radius_gradient_at(model, x, opts):
     (`radius_gradient`)."""
     jac, djac = multiplier_derivatives(model, x, opts.period, opts.integrator)
     jac, djac = np.asarray(jac), np.asarray(djac)
-    grad = np.full(djac.shape[-1], np.nan)
-    if np.all(np.isfinite(jac)) and np.all(np.isfinite(djac)):
-        grad = radius_gradient(jac, djac)
-    finite = bool(np.all(np.isfinite(grad)))
-    return _like_fields(model, grad if finite else np.full_like(grad, np.nan)), finite
+    finite = bool(np.all(np.isfinite(jac)) and np.all(np.isfinite(djac)))
+    grad = radius_gradient(jac, djac) if finite else np.nan
+    finite = finite and bool(np.all(np.isfinite(grad)))
+    return _like_fields(model, grad if finite else np.nan), finite
 
 
 def _like_fields(model, flat):
-    """The `flatten_fields` vector `flat` (NumPy) as a model-shaped pytree of
-    arrays (`rebuild` without tracing JAX's unravel: no program to compile)."""
+    """The `flatten_fields` vector `flat` (NumPy; a scalar fills every field) as a
+    model-shaped pytree of arrays (`rebuild` without tracing JAX's unravel: no
+    program to compile)."""
     params, static = eqx.partition(model, eqx.is_inexact_array)
     leaves, tree = jtu.tree_flatten(params)
-    out, i = [], 0
-    for a in leaves:
-        k = int(np.size(a))
-        out.append(jnp.asarray(flat[i : i + k].reshape(np.shape(a)), dtype=a.dtype))
-        i += k
-    return eqx.combine(jtu.tree_unflatten(tree, out), static)
+    sizes = [int(np.size(a)) for a in leaves]
+    flat = np.broadcast_to(np.asarray(flat, dtype=np.float64), (sum(sizes),))
+    ends = np.cumsum(sizes)
+    parts = [
+        flat[e - k : e].reshape(np.shape(a))
+        for a, k, e in zip(leaves, sizes, ends, strict=True)
+    ]
+    return eqx.combine(jtu.tree_unflatten(tree, jax.device_put(parts)), static)
 
 
 def _elasticity(grad, model, value):
     """`d log output / d log field` (NumPy arithmetic, arrays back)."""
     v = float(value)
-    return jtu.tree_map(
-        lambda g, p: jnp.asarray(np.asarray(g) * np.asarray(p) / v), grad, model
+    return jax.device_put(
+        jtu.tree_map(lambda g, p: np.asarray(g) * np.asarray(p) / v, grad, model)
     )
