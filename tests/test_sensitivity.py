@@ -86,9 +86,9 @@ def test_spectral_radius_gradient_under_jit_matches_finite_differences(garcia_ga
     # take it from the multipliers' program (test_design.py). The simplest
     # walker: the route is its class's, and its second-order program the
     # smallest. Central differences on a relative step of 3e-3: the radius of a
-    # re-solved gait carries ~1e-9 of integration noise (its Jacobian's), which
-    # smaller steps amplify past 1e-5 (at 1e-4 the difference is off by 2e-5);
-    # here noise and truncation are each below 1e-5 (measured 1.4e-6).
+    # re-solved gait carries ~1e-9 of integration noise (its Jacobian's), which a
+    # smaller step amplifies past the 1e-5 asserted; at this step the noise and
+    # the truncation both stay below it.
     walker = jw.SimplestWalker(0.009)
     args = prepare(walker, garcia_gait, 1, 1e-10, 40, jw.Integrator(), None)
 
