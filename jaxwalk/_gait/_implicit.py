@@ -214,11 +214,10 @@ def multiplier_derivatives(model, x, period, integrator):
         return xk, xk
 
     def both(z):
-        # The stride and its Jacobian from one trace of the solve (its primal
-        # is the forward pass's own), not a second copy beside it.
+        # `(∂P/∂x, P)` from one trace of the solve (its primal is the forward
+        # pass's own), not a second copy beside it.
         y, fields = z[:n], z[n:]
-        jac, xk = jax.jacfwd(lambda y_: stride(y_, fields), has_aux=True)(y)
-        return jac, xk
+        return jax.jacfwd(lambda y_: stride(y_, fields), has_aux=True)(y)
 
     (djac, dstride), (jac, _) = jax.jacfwd(
         lambda z: ((out := both(z)), out), has_aux=True
